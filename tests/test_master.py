@@ -237,3 +237,24 @@ def test_written_files_are_never_half_written(tmp_path, monkeypatch):
     monkeypatch.undo()
     write_parquet(df, tmp_path / "out.parquet")
     assert pd.read_parquet(tmp_path / "out.parquet")["a"].tolist() == [1.0, 2.0]
+
+
+def test_initial_values_propagate_through_chains_of_feedthrough_elements(shipped_fmus):
+    """Pass-through elements (motion in at one flange, out at the other,
+    torque back the other way) in a row: the initial exchange iterates until
+    the shaft torque reaches the motor at t = 0."""
+    topo = Topology(step_size=1e-6, algorithm="gauss_seidel")
+    motor = topo.add("motor", shipped_fmus["Inertia"], J=2.0)
+    e1 = topo.add("e1", shipped_fmus["AdhesionSlopeInline"], eta=0.0)
+    shaft = topo.add("shaft", shipped_fmus["SpringDamper"], c=3e6)
+    e2 = topo.add("e2", shipped_fmus["AdhesionSlopeInline"], eta=0.0)
+    wheel = topo.add("wheel", shipped_fmus["Inertia"], J=78.0, phi=1e-3)
+    topo.connect(motor.flange_b, e1.flange_a)
+    topo.connect(e1.flange_b, shaft.flange_a)
+    topo.connect(shaft.flange_b, e2.flange_b)      # motion comes in from the wheel side
+    topo.connect(e2.flange_a, wheel.flange_a)
+    topo.free(motor.flange_a)
+    topo.free(wheel.flange_b)
+    df = topo.simulate(2e-6, ["motor.flange_b.tau", "shaft.flange_a.tau"], fast=False)
+    assert df["shaft.flange_a.tau"].iloc[0] == pytest.approx(3000.0)
+    assert df["motor.flange_b.tau"].iloc[0] == pytest.approx(3000.0)

@@ -139,10 +139,16 @@ class Runner:
         for slave in self.slaves:
             slave.enter_initialization()
         self.set_external(start)
-        for _ in range(2):                       # outputs -> inputs in dependency order
+        # outputs -> inputs in dependency order, repeated until nothing changes
+        # (chains of feedthrough elements need more than one sweep when their
+        # instances depend on each other in both directions)
+        for _ in range(len(self.slaves) + 2):
+            before = self.signals.copy()
             for k in self.plan.order:
                 self.apply_inputs(k, self.signals)
                 self.collect_outputs(k)
+            if np.array_equal(before, self.signals):
+                break
         for slave in self.slaves:
             slave.exit_initialization()
         for k in range(len(self.slaves)):
