@@ -1,0 +1,554 @@
+"""Study dc_drive_stability: seed 000's DC drive, self-excited torsional
+vibration from the falling adhesion slope, reproduced and checked.
+
+    python -m experiments.dc_drive_stability              # Table 1, printed k2
+    python -m experiments.dc_drive_stability --k2 geometric
+    python -m experiments.dc_drive_stability --help       # every reading switch
+
+1. Natural frequencies against k1/k2 with and without the electromagnetic
+   stiffness k_em (the paper's Fig. 5; eqs 13-14 as we read them).
+2. Regions I-IV of self-excited vibration in the (k1/k2, c2) plane, from the
+   paper's energy-balance boundaries (12), (15)-(17) and from the exact
+   eigenvalues of system (5) (motor lag, couplings, adhesion slope eta as
+   negative damping at both wheels), side by side, with the points where they
+   disagree and every unstable mode the exact analysis finds.
+3. Free responses of the drive co-simulated from FMUs (DCMotorLag,
+   SpringDamper, Wheel, AdhesionSlope) at one point of each region: growth
+   rates fitted on modal coordinates against the eigenvalues of the FMU
+   drive's linearisation.
+
+Writes results/dc_drive_stability/ (summary.json, *.csv, *.png, report.md),
+every file atomically. Every reading of the paper's misprints is listed in
+summary.json ("readings") and report.md, with the switch to the alternative.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from tracdyn.io import atomic_write_json, atomic_write_text  # noqa: E402
+
+from . import fmu_drive  # noqa: E402
+from .model import (MODE_NAMES, REGIONS, Params, Readings, boundaries, energy_boundary,  # noqa: E402
+                    eq13_as_printed, exact_growths, exact_modes, k2_geometric, readings,
+                    region, rigid_limit, undamped_modes)
+
+STUDY = "dc_drive_stability"
+# what the paper (and PARAMETERS.md 8(d), computed from the paper's data) prints
+PAPER = {
+    "table1": {"eta_kNms": 10, "c_em_Ns_per_m": 4, "c2_Ns_per_m": 50, "p_kNms": 20,
+               "I_M_kgm2": 2.1, "I_kl_kgm2": 78, "I_kr_kgm2": 78, "tau_e_s": 0.01},
+    "text": {"k1_kNm": 3000, "c1_Ns_per_m": 100, "k2_Nm_per_rad": 14e7, "axle_radius_m": 0.07,
+             "axle_length_m": 1.6, "wheelset_mass_kg": 1700, "Q_kN": 42},
+    "fig5_frequencies_hz": {
+        "printed_k2": [0.0, 191.0, 303.0], "geometric_k2": [0.0, 34.8, 193.0],
+        "source": "PARAMETERS.md 8(d) (the figure itself is not in the text extraction; "
+                  "these are the frequencies of the paper's data without k_em)"},
+}
+
+
+# ============================================================================ pieces
+def frequency_sweep(par: Params, rd: Readings, xs) -> pd.DataFrame:
+    """Fig. 5: undamped frequencies without and with k_em, exact damped
+    frequencies and growth rates at the parameters' c2, for k1/k2 = xs."""
+    rows = []
+    for x in xs:
+        p = rd.at_ratio(par, x)
+        u0 = undamped_modes(p, with_kem=False)
+        u1 = undamped_modes(p, with_kem=True, reading=rd.k_em)
+        em = exact_modes(p)
+        row = {"k1_over_k2": x, "k1": p.k1, "k2": p.k2}
+        for j, name in enumerate(MODE_NAMES):
+            row[f"f_{name}_no_kem_hz"] = u0[j].frequency
+            row[f"f_{name}_kem_hz"] = u1[j].frequency
+            row[f"k_em_{name}_N_m_per_rad"] = u1[j].k_em
+            row[f"f_{name}_exact_hz"] = em.frequency(name)
+            row[f"growth_{name}_exact_per_s"] = em.growth(name)
+            if name != "rigid":
+                _, v, _ = em.leading(name)
+                s = u1[j].shape / np.linalg.norm(u1[j].shape)
+                row[f"mac_{name}_exact_vs_kem_shape"] = float(
+                    abs(np.vdot(v[0:3], s)) ** 2 / np.vdot(v[0:3], v[0:3]).real)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def boundary_curves(par: Params, rd: Readings, xs) -> tuple[pd.DataFrame, dict]:
+    """Energy-balance boundaries c_low, c_high against k1/k2: ours (with
+    k_em shapes), with c_em = 0, with the k_em = 0 shapes of Fig. 5; and the
+    expected frequencies for the exact grouping."""
+    rows, expected = [], {}
+    for x in xs:
+        p = rd.at_ratio(par, x)
+        b = boundaries(p, rd)
+        b0 = boundaries(p.with_(c_em=0.0), rd)
+        u0 = undamped_modes(p, with_kem=False)
+        rows.append({"k1_over_k2": x,
+                     "c_low_eb": b["low"], "c_high_eb": b["high"], "c_rigid_eb": b["rigid"],
+                     "c_low_eb_cem0": b0["low"], "c_high_eb_cem0": b0["high"],
+                     "c_low_eb_kem0_shapes": energy_boundary(p, u0[1], replace(rd, boundary="general")),
+                     "c_high_eb_kem0_shapes": energy_boundary(p, u0[2], replace(rd, boundary="general")),
+                     "f_low_kem_hz": b["low_frequency_hz"], "f_high_kem_hz": b["high_frequency_hz"]})
+        expected[x] = (b["low_frequency_hz"], b["high_frequency_hz"])
+    return pd.DataFrame(rows), expected
+
+
+def region_maps(par: Params, rd: Readings, xs, cs, expected, bnd: pd.DataFrame):
+    """Growth rates of the three exact groups and the regions (exact and
+    energy balance, from ``bnd`` = boundary_curves of the same ``par``) on the
+    grid (rows c2, columns k1/k2)."""
+    G = {n: np.zeros((len(cs), len(xs))) for n in MODE_NAMES}
+    EX = np.empty((len(cs), len(xs)), dtype=object)
+    EB = np.empty_like(EX)
+    for i, x in enumerate(xs):
+        p = rd.at_ratio(par, x)
+        cl, ch = bnd["c_low_eb"].iloc[i], bnd["c_high_eb"].iloc[i]
+        for j, c2 in enumerate(cs):
+            g = exact_growths(p.with_(c2=float(c2)), expected[x])
+            for n in MODE_NAMES:
+                G[n][j, i] = g[n][0]
+            EX[j, i] = region(g["low"][0] > 0, g["high"][0] > 0)
+            EB[j, i] = region(c2 < cl, c2 < ch)
+    return G, EX, EB
+
+
+def variant_maps(par: Params, rd: Readings, xs, cs):
+    """(bnd, expected, G, EX, EB) of one parameter variant."""
+    bnd, expected = boundary_curves(par, rd, xs)
+    G, EX, EB = region_maps(par, rd, xs, cs, expected, bnd)
+    return bnd, expected, G, EX, EB
+
+
+def exact_boundaries(par: Params, rd: Readings, xs, cs, G, expected) -> dict:
+    """c2 values where the exact growth of 'low'/'high' changes sign, per k1/k2
+    (the first crossing in [0, c2_max]; NaN when none), refined by bisection."""
+    from scipy.optimize import brentq
+    out = {"low": np.full(len(xs), np.nan), "high": np.full(len(xs), np.nan)}
+    for name in ("low", "high"):
+        for i, x in enumerate(xs):
+            col = G[name][:, i]
+            k = np.where(np.sign(col[:-1]) != np.sign(col[1:]))[0]
+            if not len(k):
+                continue
+            k = int(k[0])
+            p = rd.at_ratio(par, x)
+
+            def g(c2, p=p, x=x):
+                return exact_growths(p.with_(c2=float(c2)), expected[x])[name][0]
+            try:
+                out[name][i] = brentq(g, cs[k], cs[k + 1], xtol=1e-4 * (cs[1] - cs[0]))
+            except ValueError:
+                out[name][i] = 0.5 * (cs[k] + cs[k + 1])
+    return out
+
+
+def region_fractions(R) -> dict:
+    return {r: float(np.mean(R == r)) for r in REGIONS}
+
+
+def pick_points(EX, EB, xs, cs) -> dict:
+    """One grid point per region of the exact map where the energy balance
+    agrees, as far inside the region as the grid allows (distance transform
+    in grid cells); a region absent from the exact map is absent here."""
+    from scipy.ndimage import distance_transform_edt
+    points = {}
+    for r in REGIONS:
+        mask = (EX == r) & (EB == r)
+        if not mask.any():
+            mask = EX == r
+        if not mask.any():
+            continue
+        padded = np.pad(mask, 1, constant_values=False)
+        d = distance_transform_edt(padded)[1:-1, 1:-1]
+        j, i = np.unravel_index(int(np.argmax(d)), d.shape)
+        points[r] = (float(xs[i]), float(cs[j]), float(d[j, i]))
+    return points
+
+
+def unstable_modes_table(par: Params, rd: Readings, xs) -> pd.DataFrame:
+    """Every eigenvalue with a positive real part at the parameters' c2 along
+    k1/k2, with its group (rigid / low / high)."""
+    rows = []
+    for x in xs:
+        em = exact_modes(rd.at_ratio(par, x))
+        for name in MODE_NAMES:
+            for lam in em.eigenvalues[name]:
+                if lam.real > 0 and lam.imag >= 0:
+                    rows.append({"k1_over_k2": x, "mode": name, "re_per_s": lam.real,
+                                 "im_rad_per_s": lam.imag, "frequency_hz": lam.imag / (2 * np.pi),
+                                 "oscillating": bool(lam.imag > 1.0)})
+    return pd.DataFrame(rows)
+
+
+def alternatives(par_base: Params | None, rd: Readings, n: int = 41) -> list[dict]:
+    """The alternative readings one switch away: region fractions (exact and
+    energy balance) on a coarse grid and the frequencies at Table 1's k1."""
+    flips = [("k2", "geometric" if rd.k2 == "printed" else "printed"),
+             ("eta_per_wheel", not rd.eta_per_wheel),
+             ("eta_power", "difference" if rd.eta_power == "sum" else "sum"),
+             ("boundary", "printed" if rd.boundary == "general" else "general"),
+             ("k_em", "limit" if rd.k_em == "self" else "self"),
+             ("sweep", "k2" if rd.sweep == "k1" else "k1")]
+    out = []
+    for field, value in flips:
+        alt = replace(rd, **{field: value})
+        par = alt.params(par_base)
+        xs = np.geomspace(1e-3, 1e2, n)
+        cs = np.linspace(0.0, 1.0e4, n)
+        bnd, expected = boundary_curves(par, alt, xs)
+        G, EX, EB = region_maps(par, alt, xs, cs, expected, bnd)
+        u0 = undamped_modes(par, with_kem=False)
+        u1 = undamped_modes(par, with_kem=True, reading=alt.k_em)
+        em = exact_modes(par)
+        out.append({"switch": field, "value": value, "readings": asdict(alt),
+                    "table_point_frequencies_hz": {
+                        "no_kem": [m.frequency for m in u0], "kem": [m.frequency for m in u1],
+                        "exact": [em.frequency(nm) for nm in MODE_NAMES]},
+                    "table_point_growth_per_s": {nm: em.growth(nm) for nm in MODE_NAMES},
+                    "region_fraction_exact": region_fractions(EX),
+                    "region_fraction_energy_balance": region_fractions(EB),
+                    "disagreement_fraction": float(np.mean(EX != EB)),
+                    "rigid_unstable_fraction": float(np.mean(G["rigid"] > 0))})
+    return out
+
+
+# ============================================================================ study
+def run(out_dir=None, fmu_dir=ROOT / "fmus", rd: Readings = Readings(), params: Params | None = None,
+        n_ratio: int = 121, n_c2: int = 101, ratio_range=(1e-3, 1e2), c2_max: float | None = None,
+        n_zoom: int = 81, zoom_span: float = 1.6,
+        time_domain: bool = True, with_alternatives: bool = True, verbose: bool = True):
+    t_start = time.perf_counter()
+    if out_dir is None:
+        out_dir = ROOT / "results" / STUDY
+        if rd != Readings():
+            tag = "_".join(f"{k}-{v}" for k, v in asdict(rd).items() if v != getattr(Readings(), k))
+            out_dir = out_dir / f"alternative_{tag}"
+    out_dir = Path(out_dir)
+    par = rd.params(params)
+    x_table = par.k1 / par.k2
+    xs = np.unique(np.concatenate([np.geomspace(*ratio_range, n_ratio), [x_table]]))
+    log = print if verbose else (lambda *a, **k: None)
+
+    # ---- table point and Fig. 5
+    u0 = undamped_modes(par, with_kem=False)
+    u1 = undamped_modes(par, with_kem=True, reading=rd.k_em)
+    em_t = exact_modes(par)
+    freq = frequency_sweep(par, rd, xs)
+    bnd, expected = boundary_curves(par, rd, xs)
+    if c2_max is None:
+        finite = bnd[["c_low_eb", "c_high_eb"]].values
+        finite = finite[np.isfinite(finite) & (finite > 0)]
+        c2_max = float(math.ceil(1.6 * finite.max() / 1000.0) * 1000.0) if finite.size else 1.0e4
+    cs = np.linspace(0.0, c2_max, n_c2)
+    log(f"{STUDY}: k2 = {par.k2:.4g} N.m/rad ({rd.k2}), Table 1 point k1/k2 = {x_table:.4g}")
+
+    # ---- Fig. 6, exact and energy balance, with and without c_em
+    G, EX, EB = region_maps(par, rd, xs, cs, expected, bnd)
+    par0 = par.with_(c_em=0.0)
+    bnd0, expected0, G0, EX0, EB0 = variant_maps(par0, rd, xs, cs)
+    par_nf = par.with_(lag=False)
+    bnd_nf, expected_nf, Gnf, EXnf, EBnf = variant_maps(par_nf, rd, xs, cs)
+    xb = exact_boundaries(par, rd, xs, cs, G, expected)
+    xb0 = exact_boundaries(par0, rd, xs, cs, G0, expected0)
+    bnd["c_low_exact"], bnd["c_high_exact"] = xb["low"], xb["high"]
+    bnd["c_low_exact_cem0"], bnd["c_high_exact_cem0"] = xb0["low"], xb0["high"]
+    bnd["c_low_eb_no_field"], bnd["c_high_eb_no_field"] = bnd_nf["c_low_eb"], bnd_nf["c_high_eb"]
+    unstable = unstable_modes_table(par, rd, xs)
+    # zoom on the veering of the two elastic modes, where the methods can differ
+    gap = (freq["f_high_kem_hz"] - freq["f_low_kem_hz"]) / freq["f_high_kem_hz"]
+    x_veer = float(xs[int(np.argmin(gap.values))])
+    xz = np.geomspace(x_veer / zoom_span, x_veer * zoom_span, n_zoom)
+    cz = np.linspace(0.0, c2_max, n_zoom)
+    bnd_z, exp_z, Gz, EXz, EBz = variant_maps(par, rd, xz, cz)
+    xbz = exact_boundaries(par, rd, xz, cz, Gz, exp_z)
+    bnd_z["c_low_exact"], bnd_z["c_high_exact"] = xbz["low"], xbz["high"]
+    log(f"  maps {len(xs)} x {len(cs)} done ({time.perf_counter() - t_start:.1f} s)")
+
+    # ---- FMU drive: linearisation and free responses
+    fmus = fmu_drive.build_fmus(fmu_dir)
+    lin_t = fmu_drive.linearize(par, fmu_dir)
+    trans = fmu_drive.transition_check(par, fmu_dir)
+    points = pick_points(EX, EB, xs, cs)
+    points_z = pick_points(EXz, EBz, xz, cz)
+    for r, pz in points_z.items():                 # small regions: take the zoom's point
+        if r not in points or points[r][2] < 3.0:
+            points[r] = pz
+    checks, traces = [], {}
+    if time_domain:
+        for r in REGIONS:
+            if r not in points:
+                checks.append({"region": r, "present": False, "growth_rate_sim": None,
+                               "growth_rate_eig": None, "k1_over_k2": None, "c2": None,
+                               "note": "region absent from the exact map under these readings"})
+                continue
+            x, c2, depth = points[r]
+            p = rd.at_ratio(par, x).with_(c2=c2)
+            lin = fmu_drive.linearize(p, fmu_dir)
+            mc, t, X, q, h = fmu_drive.free_response_checks(p, fmu_dir, A_fmu=lin["A"])
+            byname = {c.mode: c for c in mc}
+            lead = _leading_check(r, byname)
+            em = exact_modes(p)
+            checks.append({
+                "region": r, "present": True, "k1_over_k2": x, "c2": c2, "k1": p.k1, "k2": p.k2,
+                "region_energy_balance": region(c2 < boundaries(p, rd)["low"], c2 < boundaries(p, rd)["high"]),
+                "mode": lead.mode,
+                "growth_rate_sim": lead.growth_rate_sim, "growth_rate_eig": lead.growth_rate_eig,
+                "relative_error": lead.relative_error,
+                "within_5_percent": bool(all(c.relative_error < 0.05 for c in mc)),
+                "modes": [c.as_dict() for c in mc],
+                "step_size": h, "duration": float(t[-1]), "grid_depth_cells": depth,
+                "linearisation": {"route": lin["route"], "error": lin["error"],
+                                  "max_rel_entry_error_vs_study": lin["max_rel_entry_error"]},
+                "frequencies_hz_ours": {n: em.frequency(n) for n in MODE_NAMES},
+                "paper": {"k1_over_k2_table1": PAPER["text"]["k1_kNm"] * 1e3 / PAPER["text"]["k2_Nm_per_rad"],
+                          "c2_table1": PAPER["table1"]["c2_Ns_per_m"],
+                          "fig5_frequencies_hz_at_table1": PAPER["fig5_frequencies_hz"][
+                              "printed_k2" if rd.k2 == "printed" else "geometric_k2"],
+                          "growth_rate": None,
+                          "note": "the paper gives no growth rates and no values at this point; "
+                                  "its Table 1 point is listed for reference"},
+            })
+            traces[r] = (t, X, q)
+            log(f"  region {r:3s} k1/k2 = {x:.4g}, c2 = {c2:.0f}: {lead.mode} mode growth "
+                f"sim {lead.growth_rate_sim:+.3f} 1/s, eig {lead.growth_rate_eig:+.3f} 1/s "
+                f"({lead.relative_error:.1e})")
+    log(f"  time domain done ({time.perf_counter() - t_start:.1f} s)")
+
+    alt = alternatives(params, rd) if with_alternatives else []
+
+    # ---- summary
+    disagree = EX != EB
+    eb_table = boundaries(par, rd)
+    summary = {
+        "study": STUDY,
+        "seed": "000_8b8729578b3b3862.txt",
+        "readings": readings(rd, par),
+        "reading_switches": asdict(rd),
+        "parameters": {**{k: v for k, v in par.as_dict().items()},
+                       "k2_printed": 14e7, "k2_geometric": k2_geometric(par.axle_radius, par.axle_length),
+                       "paper": PAPER},
+        "table_point": {
+            "k1_over_k2": x_table, "c2": par.c2,
+            "frequencies_hz": {
+                "paper_fig5_k_em_0": PAPER["fig5_frequencies_hz"]["printed_k2" if rd.k2 == "printed" else "geometric_k2"],
+                "ours_undamped_k_em_0": [m.frequency for m in u0],
+                "ours_undamped_k_em": [m.frequency for m in u1],
+                "ours_exact_damped": [em_t.frequency(n) for n in MODE_NAMES]},
+            "k_em_N_m_per_rad": [m.k_em for m in u1],
+            "mode_shapes_k_em_0": [m.shape.tolist() for m in u0],
+            "mode_shapes_k_em": [m.shape.tolist() for m in u1],
+            "exact_eigenvalues": {n: [[l.real, l.imag] for l in em_t.eigenvalues[n]] for n in MODE_NAMES},
+            "exact_region": region(em_t.growth("low") > 0, em_t.growth("high") > 0),
+            "energy_balance_boundaries": {"c_low": eb_table["low"], "c_high": eb_table["high"],
+                                          "c_rigid_field_held": eb_table["rigid"]},
+            "energy_balance_region": region(par.c2 < eb_table["low"], par.c2 < eb_table["high"]),
+            "rigid_limit_eigenvalues": [[l.real, l.imag] for l in rigid_limit(par)],
+        },
+        "eq13_as_printed": _jsonable(eq13_as_printed(par, 0.0)),
+        "regions": {
+            "grid": {"k1_over_k2": [float(xs[0]), float(xs[-1]), len(xs)], "c2": [0.0, c2_max, len(cs)]},
+            "fraction_exact": region_fractions(EX), "fraction_energy_balance": region_fractions(EB),
+            "fraction_exact_c_em_0": region_fractions(EX0),
+            "fraction_energy_balance_c_em_0": region_fractions(EB0),
+            "disagreement_fraction": float(np.mean(disagree)),
+            "disagreements": _disagreements(EX, EB, xs, cs),
+            "boundary_difference": _boundary_difference(bnd),
+            "c_em_effect": _c_em_effect(EX, EX0, EB, EB0),
+            "zoom": {"k1_over_k2": [float(xz[0]), float(xz[-1]), len(xz)], "c2": [0.0, c2_max, len(cz)],
+                     "veering_k1_over_k2": x_veer,
+                     "fraction_exact": region_fractions(EXz),
+                     "fraction_energy_balance": region_fractions(EBz),
+                     "disagreement_fraction": float(np.mean(EXz != EBz)),
+                     "disagreements": _disagreements(EXz, EBz, xz, cz),
+                     "boundary_difference": _boundary_difference(bnd_z)},
+            "no_field": {
+                "what": "current-fed motor: the lag removed (T = 0), so neither k_em nor p_equil; "
+                        "c_em kept",
+                "fraction_exact": region_fractions(EXnf),
+                "fraction_energy_balance": region_fractions(EBnf),
+                "disagreement_fraction": float(np.mean(EXnf != EBnf)),
+                "rigid_group_growth_range_per_s": [float(Gnf["rigid"].min()), float(Gnf["rigid"].max())]},
+        },
+        "unstable_modes": {
+            "rigid_group_unstable_fraction_of_map": float(np.mean(G["rigid"] > 0)),
+            "rigid_group_growth_range_per_s": [float(G["rigid"].min()), float(G["rigid"].max())],
+            "rigid_group_oscillating_anywhere": bool((freq["f_rigid_exact_hz"] > 0).any()),
+            "at_c2_table": unstable.groupby("mode")["re_per_s"].agg(["min", "max", "count"]).reset_index()
+            .to_dict(orient="records") if len(unstable) else [],
+            "energy_balance_of_field_held_rigid_mode": {
+                "frequency_hz": u1[0].frequency, "c_bar": eb_table["rigid"],
+                "note": "the paper applies the balance to the two elastic modes only; applied to "
+                        "the k_em-held rigid mode it predicts an oscillating instability at this "
+                        "frequency for any c2, while the exact roots are real"},
+            "min_mac_exact_vs_kem_shapes": {
+                n: float(freq[f"mac_{n}_exact_vs_kem_shape"].min()) for n in ("low", "high")},
+        },
+        "linearisation": {
+            "table_point": {"route": lin_t["route"], "error": lin_t["error"],
+                            "max_rel_entry_error_vs_study": lin_t["max_rel_entry_error"]},
+            "transition_matrix_check": _jsonable(trans),
+        },
+        "time_domain_checks": checks,
+        "alternatives": alt,
+        "fmus": {k: str(Path(v).name) for k, v in fmus.items()},
+        "runtime_s": None,
+    }
+    summary["runtime_s"] = time.perf_counter() - t_start
+
+    # ---- files
+    from . import report
+    atomic_write_text(out_dir / "frequencies.csv", freq.to_csv(index=False))
+    atomic_write_text(out_dir / "boundaries.csv", bnd.to_csv(index=False))
+    atomic_write_text(out_dir / "region_map.csv", _map_frame(xs, cs, G, EX, EB, G0, EX0, EB0).to_csv(index=False))
+    atomic_write_text(out_dir / "unstable_modes.csv", unstable.to_csv(index=False))
+    atomic_write_text(out_dir / "time_domain_checks.csv", _checks_frame(checks).to_csv(index=False))
+    for r, (t, X, q) in traces.items():
+        df = pd.DataFrame(X, columns=["phi1", "phi2", "phi3", "w1", "w2", "w3", "T"], index=t)
+        for name, v in q.items():
+            df[f"q_{name}_re"] = np.real(v)
+            df[f"q_{name}_im"] = np.imag(v)
+        df.index.name = "time"
+        atomic_write_text(out_dir / f"time_domain_{r}.csv", df.to_csv())
+    report.plot_frequencies(freq, x_table, PAPER, rd, out_dir / "frequencies.png")
+    report.plot_regions(xs, cs, EX, EB, bnd, points, x_table, par, out_dir / "regions.png")
+    report.plot_regions(xz, cz, EXz, EBz, bnd_z, points, x_table, par, out_dir / "regions_zoom.png",
+                        zoom=True)
+    atomic_write_text(out_dir / "boundaries_zoom.csv", bnd_z.to_csv(index=False))
+    report.plot_growth(freq, G, xs, cs, par, x_table, out_dir / "growth_rates.png")
+    if traces:
+        report.plot_time_domain(traces, checks, out_dir / "time_domain.png")
+    summary["runtime_s"] = time.perf_counter() - t_start
+    atomic_write_text(out_dir / "report.md", report.markdown(summary, rd))
+    atomic_write_json(out_dir / "summary.json", _jsonable(summary))
+    log(f"  results in {out_dir} ({summary['runtime_s']:.1f} s)")
+    return summary
+
+
+# ============================================================================ helpers
+def _leading_check(r, byname):
+    if r == "I":
+        return byname["high"]
+    if r == "II":
+        return byname["low"]
+    if r == "III":
+        return max((byname["low"], byname["high"]), key=lambda c: c.growth_rate_eig)
+    return max((byname["low"], byname["high"]), key=lambda c: c.growth_rate_eig)
+
+
+def _disagreements(EX, EB, xs, cs) -> list[dict]:
+    """Runs of disagreeing cells, per k1/k2 column, compressed into a list."""
+    out = []
+    for i, x in enumerate(xs):
+        js = np.where(EX[:, i] != EB[:, i])[0]
+        if len(js):
+            out.append({"k1_over_k2": float(x), "c2_from": float(cs[js.min()]),
+                        "c2_to": float(cs[js.max()]), "cells": int(len(js)),
+                        "exact": sorted(set(EX[js, i])), "energy_balance": sorted(set(EB[js, i]))})
+    return out
+
+
+def _boundary_difference(bnd: pd.DataFrame) -> dict:
+    out = {}
+    for n in ("low", "high"):
+        eb, ex = bnd[f"c_{n}_eb"].values, bnd[f"c_{n}_exact"].values
+        ok = np.isfinite(eb) & np.isfinite(ex) & (eb > 0)
+        if ok.any():
+            rel = np.abs(ex[ok] - eb[ok]) / eb[ok]
+            k = int(np.argmax(rel))
+            out[n] = {"max_relative_difference": float(rel[k]),
+                      "at_k1_over_k2": float(bnd["k1_over_k2"].values[ok][k]),
+                      "median_relative_difference": float(np.median(rel)),
+                      "c_eb_there": float(eb[ok][k]), "c_exact_there": float(ex[ok][k])}
+    return out
+
+
+def _c_em_effect(EX, EX0, EB, EB0) -> dict:
+    f = region_fractions
+    return {"exact": {r: [f(EX)[r], f(EX0)[r]] for r in REGIONS},
+            "energy_balance": {r: [f(EB)[r], f(EB0)[r]] for r in REGIONS},
+            "columns": ["c_em = Table 1", "c_em = 0"],
+            "paper_claim": "without c_em region IV expands and region I shrinks",
+            "cells_changed_exact": int(np.sum(EX != EX0)),
+            "cells_changed_energy_balance": int(np.sum(EB != EB0))}
+
+
+def _map_frame(xs, cs, G, EX, EB, G0, EX0, EB0) -> pd.DataFrame:
+    X, C = np.meshgrid(xs, cs)
+    return pd.DataFrame({"k1_over_k2": X.ravel(), "c2": C.ravel(),
+                         "region_exact": EX.ravel(), "region_energy_balance": EB.ravel(),
+                         "growth_low": G["low"].ravel(), "growth_high": G["high"].ravel(),
+                         "growth_rigid": G["rigid"].ravel(),
+                         "region_exact_cem0": EX0.ravel(), "region_energy_balance_cem0": EB0.ravel(),
+                         "growth_low_cem0": G0["low"].ravel(), "growth_high_cem0": G0["high"].ravel(),
+                         "growth_rigid_cem0": G0["rigid"].ravel()})
+
+
+def _checks_frame(checks) -> pd.DataFrame:
+    rows = []
+    for c in checks:
+        for m in c.get("modes", []) or [{}]:
+            rows.append({"region": c["region"], "k1_over_k2": c.get("k1_over_k2"), "c2": c.get("c2"),
+                         "mode": m.get("mode"), "growth_rate_sim": m.get("growth_rate_sim"),
+                         "growth_rate_eig": m.get("growth_rate_eig"),
+                         "relative_error": m.get("relative_error"),
+                         "frequency_sim_hz": m.get("frequency_sim_hz"),
+                         "frequency_eig_hz": m.get("frequency_eig_hz")})
+    return pd.DataFrame(rows)
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, complex):
+        return [obj.real, obj.imag]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating,)):
+        return float(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    return obj
+
+
+# ============================================================================ command line
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog=f"python -m experiments.{STUDY}",
+                                 description=__doc__.split("\n\n")[0])
+    ap.add_argument("--k2", choices=["printed", "geometric"], default="printed",
+                    help="axle stiffness: printed 14e7 N.m/rad or G pi r^4/(2L) = 1.89e6")
+    ap.add_argument("--eta-split", action="store_true",
+                    help="Table 1's eta as the wheelset's total (eta/2 per wheel)")
+    ap.add_argument("--eta-power", choices=["sum", "difference"], default="sum",
+                    help="power fed by the slopes: eta(mu2^2 + mu3^2) or eq. (6)'s difference")
+    ap.add_argument("--boundary", choices=["general", "printed"], default="general",
+                    help="boundary c_i from the full balance, or eqs (16)/(17) literally")
+    ap.add_argument("--k-em", choices=["self", "limit"], default="self",
+                    help="k_em at the mode's own frequency, or the constant p/tau_e")
+    ap.add_argument("--sweep", choices=["k1", "k2"], default="k1",
+                    help="k1/k2 varied through k1 (k2 fixed) or through k2 (k1 fixed)")
+    ap.add_argument("--out", default=None, help="output folder (default results/dc_drive_stability)")
+    ap.add_argument("--fmu-dir", default=str(ROOT / "fmus"))
+    ap.add_argument("--quick", action="store_true", help="coarse grids, no alternatives")
+    ap.add_argument("--no-time-domain", action="store_true")
+    a = ap.parse_args(argv)
+    rd = Readings(k2=a.k2, eta_per_wheel=not a.eta_split, eta_power=a.eta_power,
+                  boundary=a.boundary, k_em=a.k_em, sweep=a.sweep)
+    kw = dict(n_ratio=41, n_c2=41, n_zoom=31, with_alternatives=False) if a.quick else {}
+    return run(out_dir=a.out, fmu_dir=Path(a.fmu_dir), rd=rd, time_domain=not a.no_time_domain, **kw)
