@@ -77,6 +77,8 @@ def undamped_modes(M, K, names=None, stiffness=None, B=None, coupling_names=None
     """Natural frequencies (ascending) and mass-normalised mode shapes of
     K v = w^2 M v; the shapes are scaled to a largest entry of +1."""
     w2, V = scipy.linalg.eigh(K, M)
+    # a rigid-body mode (w^2 = 0) comes out as +-eps |w^2_max|: make it exactly 0
+    w2 = np.where(np.abs(w2) <= _ZERO * np.max(np.abs(w2), initial=0.0), 0.0, w2)
     modes = []
     for k in range(len(w2)):
         v = V[:, k]
@@ -86,6 +88,40 @@ def undamped_modes(M, K, names=None, stiffness=None, B=None, coupling_names=None
                           complex(0, np.sqrt(max(w2[k], 0.0))), v, kin, strain,
                           list(names or []), list(coupling_names or [])))
     return modes
+
+
+_ZERO = 1e3 * np.finfo(float).eps
+
+
+def _exact_zeros(lam, A):
+    """Eigenvalues of A that are zero up to rounding, set to exactly 0.
+
+    A free body (the rigid rotation of a drive line) gives the state matrix a
+    double zero eigenvalue with a single eigenvector (angle and speed: a
+    Jordan block), which floating-point ``eig`` splits into a pair
+    ``+-delta`` or ``+-j delta`` with delta ~ sqrt(eps |A|) -- listed as is, a
+    slow 'oscillation' of some 1e-6 Hz (the first of ``oscillating_only``)
+    or a 'growing' real mode. A simple zero is recognised to
+    1e3 eps |A|; a split double zero as a pair of eigenvalues within
+    10 sqrt(eps |A|) of 0 whose sum is 0 to 1e3 eps |A| (the perturbed
+    block keeps its trace). Genuine eigenvalues that small (time constants
+    of hours for the stiffness of a drive) are not resolved by ``eig`` next
+    to a free body anyway."""
+    lam = np.array(lam, dtype=complex)
+    norm = np.linalg.norm(A, 1) if np.size(A) else 0.0
+    if not norm > 0 or not np.isfinite(norm):
+        return lam
+    simple = _ZERO * norm
+    lam[np.abs(lam) <= simple] = 0
+    jordan = 10 * np.sqrt(np.finfo(float).eps * norm)
+    near = [k for k in np.argsort(np.abs(lam)) if 0 < abs(lam[k]) <= jordan]
+    for i in near:
+        if lam[i] == 0:
+            continue
+        partners = [j for j in near if j != i and lam[j] != 0 and abs(lam[i] + lam[j]) <= simple]
+        if partners:
+            lam[i] = lam[partners[0]] = 0
+    return lam
 
 
 def _mode_from_eigen(lam, v, n_dof, M, stiffness, B, names, coupling_names):
@@ -119,6 +155,7 @@ def state_space_modes(A, n_dof=None, M=None, names=None, stiffness=None, B=None,
     """Modes of x' = A x. ``n_dof`` leading states are the angles (for the
     shapes); the rest (speeds, electrical states) only enter the eigenvalues."""
     lam, V = np.linalg.eig(A)
+    lam = _exact_zeros(lam, A)
     n_dof = n_dof or A.shape[0]
     scale = max(np.max(np.abs(lam)), 1.0)
     modes = []
