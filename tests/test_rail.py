@@ -164,11 +164,13 @@ def test_polach_user_parameters(contact):
 
 @pytest.mark.parametrize("condition, v_kmh, mu_peak, s_peak, tol", [
     # PARAMETERS.md 1.2 "Polach curves for the Taurus contact": dry peak 0.46 at
-    # 20 km/h and 0.38 at 100 km/h (at s ~ 4.9 % and 2.2 %, table 1.1), wet 0.25
-    # and 0.21 (s ~ 13 % and 6.0 %). The wet figures are rounded down: the
-    # curves give 0.256 and 0.216 (2.5 and 2.7 % above), so 3 % there.
-    ("dry", 20.0, 0.46, 0.049, 0.02), ("dry", 100.0, 0.38, 0.022, 0.02),
-    ("wet", 20.0, 0.25, 0.13, 0.03), ("wet", 100.0, 0.21, 0.060, 0.03),
+    # 20 km/h and 0.38 at 100 km/h, wet 0.25 and 0.21, are the roundings of
+    # the peaks of table 1.1 (the Popovici form fitted to the same Polach
+    # curves: mu_max 0.466, 0.385, 0.253, 0.214 at s ~ 4.9, 2.2, 13, 6.0 %).
+    # Compared with the three-digit values: the two-digit wet figures are
+    # rounded down by more than 2 % (the curves give 0.256 and 0.216).
+    ("dry", 20.0, 0.466, 0.049, 0.02), ("dry", 100.0, 0.385, 0.022, 0.02),
+    ("wet", 20.0, 0.253, 0.13, 0.02), ("wet", 100.0, 0.214, 0.060, 0.02),
 ])
 def test_polach_peaks_agree_with_parameters(contact, condition, v_kmh, mu_peak, s_peak, tol):
     p = POLACH[condition]
