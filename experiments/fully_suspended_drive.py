@@ -56,6 +56,25 @@ STEPS = [("none fixed", ()),
           ("ratio", "J_wheel", "J_rotor", "J_pinion"))]
 
 
+
+# the readings of seeds 001/002 this study chose (alternatives: tracdyn/drives.py)
+READINGS = [
+    "chain: rotor -k_R- pinion =mesh(i)= gear -k_gear_hs- hs_a -k_hs- hs_b -k_coupling- wheel_a "
+    "-k_axle- wheel_b (S002 Fig. 3); hs_a and hs_b are the hollow-shaft joints on the gear side and "
+    "on the wheel side",
+    "the frequencies are those of the free (unsupported, undamped) chain: Table 1's 0 Hz is the "
+    "rigid-body rotation",
+    "Table 4's k_R is the rotor shaft between rotor and pinion (mode 5 'pinion towards rotor' and "
+    "mode 7 move with it); the other parameters stay at their identified values along Table 4",
+    "Table 2's 'A towards B' = the element between A and B is strained (strain-energy share), "
+    "'dominant oscillations of a mass' = that mass's kinetic share; 'less: ...' = a minor share "
+    "(bounds in tracdyn.drives.TABLE2)",
+    "modes 4 and 6 'wheel-set towards hollow shaft' are read as the hollow-shaft joints swinging "
+    "against a resting wheel set (see Conflicts)",
+    "published values are rounded to 1 Hz: tolerance 1 Hz or 0.5 %, whichever is larger",
+    "gear ratio 3.9 from S002's 572 Hz = 800 Hz - 3 f1 at 154 rad/s rotor speed (p = 3, f1 = 76 Hz)",
+]
+
 def frequencies(chain):
     """Natural frequencies (Hz); the rigid-body one, ~1e-5 Hz from rounding, as exactly 0."""
     f = chain.natural_frequencies()[0]
@@ -321,6 +340,7 @@ def run(out_dir=OUT, starts=8, seed=0):
             "equivalent_drives": equivalent,
         },
         "conflicts": conflicts,
+        "readings": READINGS,
         "parameters_6_2": {
             "table1": t1_62, "table4": t4_62,
             "worst_error_in_tolerances": worst_ratio(t1_62, t4_62),
@@ -509,6 +529,7 @@ def _report(s):
                      f"{e['largest_frequency_change_hz']:.1e} Hz; against the published values "
                      f"{e['worst_error_in_tolerances']:.2f} tolerances, Table 2 "
                      f"{'met' if e['characters_ok'] else 'NOT met'} |")
+    L += ["", "## Readings of the papers", ""] + [f"- {c}" for c in s["readings"]]
     L += ["", "## Conflicts", ""] + [f"- {c}" for c in s["conflicts"]]
     ident = s["identification"]
     L += ["", "## Identification", "",

@@ -48,6 +48,14 @@ PUBLISHED = {"free_frequencies_hz": [0, 6, 57, 337, 572, 857, 2403],
              "retuning_speed_kmh": {"c11": None, "c11/2": [100, 105], "c11/4": [50, 55]},
              "mode2_hz": [6, 4]}
 WHEELS = ("wheel_a", "wheel_b")
+M_WHEELSET_SHARE = 87.0e3 / 4          # kg, one of the Taurus's four driven wheelsets
+CONTACT_LAWS = {(1, 1): "Kalker linear", (1, 2): "Kalker linear", (3, 1): "Polach dry",
+                (3, 2): "Polach wet"}
+POLACH_SLOPE = {1: (1.0 + 0.4) / 2, 2: (0.3 + 0.1) / 2}   # (k_A + k_S)/2, PARAMETERS.md 1.2
+# PARAMETERS.md 1.4: C1 of the tread contacts (D 1.07-1.25 m, Q 100-110 kN) and on the gauge side
+C1_TREAD_RANGE_N = (16.1e6, 17.4e6)
+C1_GAUGE_SIDE_N = 13.8e6
+J_WHEEL_RANGE = (120.0, 140.0)         # kg m2, PARAMETERS.md 8a
 
 
 def load_drive() -> TorsionChain:
@@ -149,9 +157,15 @@ def common_factor(chain, retune):
     return (lo, hi), {"factor": chosen, "retuning_speed_kmh": check}
 
 
-def cosimulate(chain, c1_factor, v_kmh, fmu_dir, stop=0.25, step=5e-5, dw=0.5):
+def cosimulate(chain, c1_factor, v_kmh, fmu_dir, stop=0.25, step=5e-5, dw=0.5, law=1,
+               polach_set=1):
     """Free decay of the wheelset mode with the nonlinear contact FMUs: all
-    inertias rolling at v/r, the wheels kicked anti-phase by +-dw rad/s."""
+    inertias rolling at v/r, the wheels kicked anti-phase by +-dw rad/s, the
+    wheelset carrying its share of the locomotive (TrainMass, m = 87 t / 4,
+    no running resistance, so the speed stays at v). ``law`` 1 is Kalker's
+    F = C1 s with the FMU's creep s = (r w - v)/v_ref; 3 is Polach's model
+    (``polach_set`` 1 dry, 2 wet), nonlinear in the creep, whose small-creep
+    slope is (k_A + k_S)/2 C1."""
     from tracdyn.master import Topology
     v = v_kmh / 3.6
     omega_wheel = v / R_WHEEL
@@ -175,11 +189,12 @@ def cosimulate(chain, c1_factor, v_kmh, fmu_dir, stop=0.25, step=5e-5, dw=0.5):
         topo.connect(el.flange_b, inst[chain.names[k + 1]].flange_a)
     topo.free(inst[chain.names[0]].flange_a)
     topo.free(inst[chain.names[-1]].flange_b)
-    train = topo.add("train", fmu_dir / "TrainMass.fmu", m_loco=1e12, m_train=0.0,
+    train = topo.add("train", fmu_dir / "TrainMass.fmu", m_loco=M_WHEELSET_SHARE, m_train=0.0,
                      resistance=2, davis_A=0.0, davis_B=0.0, davis_C=0.0, v=v)
     for k, name in enumerate(WHEELS, start=1):
-        c = topo.add(f"contact_{k}", fmu_dir / "WheelRailContact.fmu", law=1,
-                     c11_table=False, c11=C11_PAPER * c1_factor, r=R_WHEEL)
+        c = topo.add(f"contact_{k}", fmu_dir / "WheelRailContact.fmu", law=law,
+                     polach_set=polach_set, c11_table=False, c11=C11_PAPER * c1_factor,
+                     r=R_WHEEL)
         topo.set_input(c.adhesion, 1.0)
         topo.connect(inst[name].rail, c.wheel)
         topo.connect(c.vehicle, getattr(train, f"wheel_{k}"))
@@ -188,8 +203,72 @@ def cosimulate(chain, c1_factor, v_kmh, fmu_dir, stop=0.25, step=5e-5, dw=0.5):
     t = df.index.values
     keep = t > 0.01                                  # past the first transient
     fit = fit_damped_sine(t[keep], rel[keep])
-    return {"v_kmh": v_kmh, "frequency_sim_hz": fit.frequency, "decay_sim": fit.decay,
+    return {"v_kmh": v_kmh, "law": CONTACT_LAWS[(law, polach_set)], "kick_rad_s": dw,
+            "peak_creep": float(np.max(np.abs(rel)) * R_WHEEL / 2 / v),
+            "frequency_sim_hz": fit.frequency, "decay_sim": fit.decay,
             "train_speed_change": float(df["train.v"].iloc[-1] - v), "status": df.attrs["status"]}
+
+
+def _outside(ours, published):
+    """Ours minus the published interval: 0 inside it, the distance to the
+    nearer end outside; for 'no retuning below 200 km/h' 0 when ours is none
+    or above 200 too, else ours - 200."""
+    if published is None:
+        return 0.0 if ours is None or ours > 200.0 else ours - 200.0
+    if ours is None:
+        return None
+    lo, hi = published
+    return 0.0 if lo <= ours <= hi else (ours - hi if ours > hi else ours - lo)
+
+
+def _descriptions(free):
+    """Each free mode: the paper's Table 2 description next to our dominant
+    inertia and coupling (none for the rigid-body mode, which strains nothing)."""
+    from tracdyn.drives import TABLE2
+    out = []
+    for k, m in enumerate(free):
+        paper = next((c.description for c in TABLE2 if c.mode == k + 1),
+                     "rigid-body rotation" if k == 0 else None)
+        out.append({"mode": k + 1, "frequency_hz": m.frequency_hz, "table2": paper,
+                    "dominant_inertia": m.dominant,
+                    "dominant_coupling": m.dominant_coupling if m.frequency_hz > 0 else None})
+    return out
+
+
+def _plausibility(interval, factor):
+    """Whether the common C1 (or the equivalent wheel inertia) lies in the
+    plausible ranges of PARAMETERS.md (1.4 for C1, 8a for J_wheel)."""
+    if not factor:
+        return None
+    lo_n, hi_n = (C1_HERTZ * f for f in interval)
+    c1 = C1_HERTZ * factor
+    j_wheel = 125.0 / factor ** 2
+    # C1 = G a b c11 with a, b ~ Q^(1/3): C1 ~ Q^(2/3) at a given profile
+    q_equiv = 105.0 * (c1 / 16.7e6) ** 1.5
+    in_tread = C1_TREAD_RANGE_N[0] <= c1 <= C1_TREAD_RANGE_N[1]
+    return {
+        "C1_admissible_N": [lo_n, hi_n],
+        "C1_tread_range_N": list(C1_TREAD_RANGE_N), "C1_gauge_side_N": C1_GAUGE_SIDE_N,
+        "C1_in_tread_range": in_tread,
+        "C1_below_tread_range_by": (None if in_tread else 1 - c1 / C1_TREAD_RANGE_N[0]),
+        "equivalent_tread_wheel_load_kN": q_equiv,
+        "J_wheel_equivalent_kg_m2": j_wheel, "J_wheel_range_kg_m2": list(J_WHEEL_RANGE),
+        "J_wheel_in_range": J_WHEEL_RANGE[0] <= j_wheel <= J_WHEEL_RANGE[1],
+        "statement": (
+            f"One C1 reproduces all three observations: factors {interval[0]:.3f}-{interval[1]:.3f} "
+            f"on the Hertz C1 (C1 {lo_n / 1e6:.2f}-{hi_n / 1e6:.2f} MN); the chosen "
+            f"{factor:.3f} gives {c1 / 1e6:.2f} MN. That is "
+            + ("inside" if in_tread else
+               f"{100 * (1 - hi_n / C1_TREAD_RANGE_N[0]):.0f}-{100 * (1 - lo_n / C1_TREAD_RANGE_N[0]):.0f} % below")
+            + f" the tread contacts of PARAMETERS.md 1.4 ({C1_TREAD_RANGE_N[0] / 1e6:.1f}-"
+            f"{C1_TREAD_RANGE_N[1] / 1e6:.1f} MN) and above its gauge-side contact "
+            f"({C1_GAUGE_SIDE_N / 1e6:.1f} MN): a tread contact at a wheel load of "
+            f"{q_equiv:.0f} kN instead of 105 kN, or a contact moved towards the gauge side, or "
+            f"c11 {4.984 * factor:.2f} instead of 4.984 (nu about 0.2, below steel's 0.3). The equivalent wheel "
+            f"inertia, {j_wheel:.0f} kg m2, is outside PARAMETERS.md 8a's "
+            f"{J_WHEEL_RANGE[0]:.0f}-{J_WHEEL_RANGE[1]:.0f} kg m2 (and would move the free "
+            f"frequencies): the contact stiffness, not the wheel, is the plausible lever."),
+    }
 
 
 def run(out_dir=ROOT / "results" / "kalker_damping", fmu_dir=ROOT / "fmus", quick=False):
@@ -216,16 +295,22 @@ def run(out_dir=ROOT / "results" / "kalker_damping", fmu_dir=ROOT / "fmus", quic
     for name in ("Inertia", "SpringDamper", "GearMesh", "Wheel", "WheelRailContact", "TrainMass"):
         build_fmu(exports[name], fmu_dir)
     checks = []
-    check_speeds = (80.0, 140.0) if quick else (80.0, 120.0, 180.0)
-    for v_kmh in check_speeds:
+    # (speed, law, Polach set, kick): Kalker's law at three speeds with a large kick (creep up to
+    # about 1 %), Polach's nonlinear law with a kick small enough for its initial slope
+    runs = [(v, 1, 1, 0.5) for v in ((80.0, 140.0) if quick else (80.0, 120.0, 180.0))]
+    runs += [(120.0, 3, 1, 0.1)]
+    for v_kmh, law, pset, dw in runs:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            sim = cosimulate(chain, 0.25, v_kmh, fmu_dir)
-        ws = wheelset_mode(chain.damped_modes(contact_damping(chain, C1_HERTZ * 0.25,
+            sim = cosimulate(chain, 0.25, v_kmh, fmu_dir, dw=dw, law=law, polach_set=pset)
+        slope = 1.0 if law == 1 else POLACH_SLOPE[pset]
+        ws = wheelset_mode(chain.damped_modes(contact_damping(chain, C1_HERTZ * 0.25 * slope,
                                                               v_kmh / 3.6)), chain)
-        sim.update({"case": "c11/4", "frequency_lin_hz": ws.frequency_hz if ws else None,
+        sim.update({"case": "c11/4", "linear_C1_N": C1_HERTZ * 0.25 * slope,
+                    "frequency_lin_hz": ws.frequency_hz if ws else None,
                     "decay_lin": ws.decay if ws else None})
         sim["decay_error"] = (sim["decay_sim"] / sim["decay_lin"] - 1) if ws else None
+        sim["within_10_percent"] = bool(ws is not None and abs(sim["decay_error"]) < 0.1)
         checks.append(sim)
 
     summary = {
@@ -233,15 +318,17 @@ def run(out_dir=ROOT / "results" / "kalker_damping", fmu_dir=ROOT / "fmus", quic
         "drive": "tracdyn.drives.fully_suspended_drive",
         "free_frequencies_hz": free_hz,
         "published_free_frequencies_hz": PUBLISHED["free_frequencies_hz"],
-        "free_mode_descriptions": [{"mode": k + 1, "frequency_hz": m.frequency_hz,
-                                    "dominant_inertia": m.dominant,
-                                    "dominant_coupling": m.dominant_coupling}
-                                   for k, m in enumerate(free)],
+        "free_frequency_differences_hz": [f - p for f, p in
+                                          zip(free_hz, PUBLISHED["free_frequencies_hz"])],
+        "free_mode_descriptions": _descriptions(free),
         "contact": {"G_Pa": G, "a_m": A_EL, "b_m": B_EL, "c11": C11_PAPER, "r_m": R_WHEEL,
                     "C1_N": C1_HERTZ, "damping_law": "b = C1 r^2 / v at each wheel (eq. 7)"},
         "retuning_speed_kmh": retune,
         "published_retuning_speed_kmh": PUBLISHED["retuning_speed_kmh"],
+        "retuning_speed_difference_kmh": {c: _outside(retune[c], PUBLISHED["retuning_speed_kmh"][c])
+                                          for c in CASES},
         "mode2_with_contact_hz": mode2["c11"][10.0],
+        "mode2_difference_hz": mode2["c11"][10.0] - PUBLISHED["mode2_hz"][1],
         "mode2_with_contact_by_case_hz": {c: {str(v): f for v, f in d.items()} for c, d in
                                           mode2.items()},
         "published_mode2_hz": PUBLISHED["mode2_hz"],
@@ -251,6 +338,7 @@ def run(out_dir=ROOT / "results" / "kalker_damping", fmu_dir=ROOT / "fmus", quic
                              if common else None,
                              "C1_N": C1_HERTZ * factor if factor else None,
                              "equivalent_wheel_inertia_factor": 1 / factor ** 2 if factor else None,
+                             "plausibility": _plausibility(interval, factor),
                              "note": "retuning speeds scale with C1 / sqrt(k_axle J_wheel), so a "
                                      "factor f on C1 equals a factor 1/f^2 on the wheel inertia "
                                      "for the retuning (the free frequencies would move, though)"},
@@ -261,8 +349,11 @@ def run(out_dir=ROOT / "results" / "kalker_damping", fmu_dir=ROOT / "fmus", quic
             "retuning = the speed above which the wheelset (anti-phase wheel) mode is an "
             "oscillating complex pair instead of two real eigenvalues",
             "the contact damping acts against the rolling speed v/r: a damper to ground per "
-            "wheel in the linear analysis, the nonlinear contact FMU with a train of huge mass "
-            "in the co-simulation",
+            "wheel in the linear analysis; in the co-simulation the contact FMUs (creep "
+            "(r w - v)/v_ref, Kalker's or Polach's law) act between the wheels and the "
+            "wheelset's share of the locomotive (87 t / 4)",
+            "damping ratio of the wheelset mode in the figure: shown while it oscillates; below "
+            "the retuning speed it is overdamped (two real eigenvalues)",
             "mode 2 with contact: the lowest oscillating mode, reported at 10 km/h",
         ],
     }
@@ -286,11 +377,16 @@ def _figures(chain, free, sweeps, out_dir):
     fig, axes = plt.subplots(2, 3, figsize=(13, 7), sharex=True)
     for j, (case, df) in enumerate(sweeps.items()):
         ax_f, ax_z = axes[0, j], axes[1, j]
+        # the oscillating modes numbered by frequency at each speed: their number changes
+        # where the wheelset mode retunes, so they are drawn as points, not joined lines
         for k in range(2, 5):
             if f"f{k}_hz" in df:
-                ax_f.plot(df.v_kmh, df[f"f{k}_hz"], label=f"osc. mode {k - 1}")
-                ax_z.plot(df.v_kmh, df[f"zeta{k}"], label=f"osc. mode {k - 1}")
+                ax_f.plot(df.v_kmh, df[f"f{k}_hz"], ".", ms=3,
+                          label=f"oscillating mode {k - 1} (by frequency)")
+                ax_z.plot(df.v_kmh, df[f"zeta{k}"], ".", ms=3)
         ax_f.plot(df.v_kmh, df.wheelset_hz, "k--", lw=2, label="wheelset mode")
+        ax_z.plot(df.v_kmh, df.wheelset_zeta, "k--", lw=2, label="wheelset mode")
+        ax_z.legend(fontsize="x-small")
         ax_f.set_title(f"{case}: damped frequencies")
         ax_f.set_ylabel("Hz")
         ax_z.set_title(f"{case}: damping ratio")
@@ -319,18 +415,29 @@ def _report(s):
                      f"{'none below 200' if pub is None else f'{pub[0]}-{pub[1]}'} | "
                      f"{'none below 200' if r[case] is None else r[case]} |")
     lines.append(f"| mode 2 with contact [Hz] | 6 -> 4 | 6.0 -> {s['mode2_with_contact_hz']:.2f} |")
+    lines += ["", "Free modes against Table 2 (energy-share checks of each description: "
+              "results/fully_suspended_drive/report.md):", "",
+              "| mode | ours [Hz] | Table 2 | dominant inertia | dominant coupling |",
+              "|---|---|---|---|---|"]
+    for d in s["free_mode_descriptions"]:
+        lines.append(f"| {d['mode']} | {d['frequency_hz']:.1f} | {d['table2']} | "
+                     f"{d['dominant_inertia']} | {d['dominant_coupling'] or '-'} |")
     cf = s["common_c1_factor"]
-    lines += ["", "One contact for all three observations: "
-              + (f"C1 factors {cf['factors_meeting_all_three'][0]:.3f}-"
-                 f"{cf['factors_meeting_all_three'][1]:.3f} work; chosen {cf['chosen']:.3f} "
-                 f"(C1 = {cf['C1_N'] / 1e6:.2f} MN), or equivalently the wheel inertia x "
-                 f"{cf['equivalent_wheel_inertia_factor']:.2f} for the retuning."
-                 if cf["chosen"] else "no single factor meets all three."), "",
-              "Co-simulation (16 FMUs, nonlinear contact FMUs, c11/4):", "",
-              "| v [km/h] | decay sim [1/s] | decay linear [1/s] | error |", "|---|---|---|---|"]
+    lines += ["", (cf["plausibility"]["statement"]
+                   + f" (For the retuning alone a factor on C1 acts as its inverse square on the "
+                     f"wheel inertia: x {cf['equivalent_wheel_inertia_factor']:.2f}.)"
+                   if cf["chosen"] else "No single C1 factor meets all three observations."), "",
+              "Co-simulation (16 FMUs: 7 inertias and wheels, 6 couplings, 2 contact FMUs, the "
+              "wheelset's share of the locomotive; c11/4): free decay of the wheelset mode after "
+              "an anti-phase kick of the wheels, against the linear prediction with the law's "
+              "small-creep slope:", "",
+              "| v [km/h] | contact law | kick [rad/s] | peak creep | linear C1 [MN] | "
+              "decay sim [1/s] | decay linear [1/s] | error |", "|---|---|---|---|---|---|---|---|"]
     for c in s["time_domain_checks"]:
-        lines.append(f"| {c['v_kmh']:.0f} | {c['decay_sim']:.2f} | {c['decay_lin']:.2f} | "
-                     f"{100 * c['decay_error']:+.1f} % |")
+        lines.append(f"| {c['v_kmh']:.0f} | {c['law']} | {c['kick_rad_s']} | "
+                     f"{100 * c['peak_creep']:.2f} % | {c['linear_C1_N'] / 1e6:.2f} | "
+                     f"{c['decay_sim']:.2f} | {c['decay_lin']:.2f} | "
+                     f"{100 * c['decay_error']:+.2f} % |")
     lines += ["", "Readings:", ""] + [f"- {x}" for x in s["readings"]]
     return "\n".join(lines) + "\n"
 
@@ -345,7 +452,7 @@ def _print(s):
     print(f"  mode 2 with contact: {s['mode2_with_contact_hz']:.2f} Hz (paper 6 -> 4 Hz)")
     print(f"  common C1 factor: {s['common_c1_factor']['chosen']}")
     for c in s["time_domain_checks"]:
-        print(f"  co-simulation {c['v_kmh']:.0f} km/h: decay {c['decay_sim']:.2f} 1/s, "
+        print(f"  co-simulation {c['v_kmh']:.0f} km/h, {c['law']}: decay {c['decay_sim']:.2f} 1/s, "
               f"linear {c['decay_lin']:.2f} 1/s ({100 * c['decay_error']:+.1f} %)")
 
 

@@ -247,7 +247,7 @@ def test_full_study(tmp_path, shipped_fmus):
     checks = on_disk["time_domain_checks"]
     assert [c["region"] for c in checks] == ["I", "II", "III", "IV"]
     present = [c for c in checks if c["present"]]
-    assert len(present) >= 3
+    assert len(present) == 4                      # region IV is small (0.1 % of the map) but there
     for c in present:
         assert c["within_5_percent"], c
         assert abs(c["growth_rate_sim"] - c["growth_rate_eig"]) <= 0.05 * abs(c["growth_rate_eig"])

@@ -47,6 +47,24 @@ def test_mode_2_moves_from_6_to_about_4_hz_with_the_contact(chain):
     assert kd.mode2_with_contact(chain, kd.C1_HERTZ, 10.0) == pytest.approx(4.0, abs=0.2)
 
 
+def test_retuning_difference_is_the_distance_to_the_published_interval():
+    assert kd._outside(102.0, [100, 105]) == 0.0
+    assert kd._outside(114.92, [100, 105]) == pytest.approx(9.92)
+    assert kd._outside(47.0, [50, 55]) == pytest.approx(-3.0)
+    assert kd._outside(None, None) == 0.0 and kd._outside(205.0, None) == 0.0
+    assert kd._outside(180.0, None) == pytest.approx(-20.0)
+
+
+def test_plausibility_of_the_common_factor():
+    p = kd._plausibility((0.870, 0.914), 0.892)
+    c1 = kd.C1_HERTZ * 0.892
+    assert not p["C1_in_tread_range"] and p["C1_below_tread_range_by"] == pytest.approx(1 - c1 / 16.1e6)
+    # C1 ~ Q^(2/3): the tread wheel load that gives this C1
+    assert (p["equivalent_tread_wheel_load_kN"] / 105.0) ** (2 / 3) == pytest.approx(c1 / 16.7e6)
+    assert p["J_wheel_equivalent_kg_m2"] == pytest.approx(125.0 / 0.892 ** 2)
+    assert not p["J_wheel_in_range"]
+
+
 @pytest.mark.slow
 def test_full_study(tmp_path):
     summary = kd.run(out_dir=tmp_path)
@@ -60,4 +78,6 @@ def test_full_study(tmp_path):
     assert chosen["c11"] is None or chosen["c11"] >= 200
     for check in summary["time_domain_checks"]:
         assert abs(check["decay_error"]) < 0.10
+    assert {c["law"] for c in summary["time_domain_checks"]} == {"Kalker linear", "Polach dry"}
+    assert [d["table2"] for d in data["free_mode_descriptions"]][2].startswith("wheels of wheel-set")
     assert (tmp_path / "damping_vs_speed.png").exists() and (tmp_path / "report.md").exists()

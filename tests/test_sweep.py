@@ -156,6 +156,14 @@ def test_analysis_sweep_equals_the_serial_loop(client):
     pd.testing.assert_frame_equal(serial, df)
 
 
+def test_progress_bar_counts_every_point(client, capsys):
+    points = grid(c=np.linspace(5e5, 5e6, 4), J_mid=[0.5, 3.0])
+    df = sweep(chain_frequencies, points, client=client, chunk_size=3, progress=True)
+    assert df["error"].isna().all()
+    err = capsys.readouterr().err
+    assert "sweep" in err and "8/8" in err, err
+
+
 def test_failing_points_are_reported_not_dropped(client, tmp_path):
     points = [{"x": 4.0}, {"x": -1.0}, {"x": 9.0}, {"x": -2.0}]
     out = tmp_path / "sweep.csv"

@@ -344,7 +344,9 @@ def run(out_dir=None, fmu_dir=ROOT / "fmus", rd: Readings = Readings(), params: 
                 "paper_fig5_k_em_0": PAPER["fig5_frequencies_hz"]["printed_k2" if rd.k2 == "printed" else "geometric_k2"],
                 "ours_undamped_k_em_0": [m.frequency for m in u0],
                 "ours_undamped_k_em": [m.frequency for m in u1],
-                "ours_exact_damped": [em_t.frequency(n) for n in MODE_NAMES]},
+                "ours_exact_damped": [em_t.frequency(n) for n in MODE_NAMES],
+                "difference_k_em_0": [m.frequency - f for m, f in zip(u0, PAPER["fig5_frequencies_hz"][
+                    "printed_k2" if rd.k2 == "printed" else "geometric_k2"])]},
             "k_em_N_m_per_rad": [m.k_em for m in u1],
             "mode_shapes_k_em_0": [m.shape.tolist() for m in u0],
             "mode_shapes_k_em": [m.shape.tolist() for m in u1],
@@ -479,6 +481,11 @@ def _c_em_effect(EX, EX0, EB, EB0) -> dict:
             "energy_balance": {r: [f(EB)[r], f(EB0)[r]] for r in REGIONS},
             "columns": ["c_em = Table 1", "c_em = 0"],
             "paper_claim": "without c_em region IV expands and region I shrinks",
+            "claim_check": {
+                "exact": {"IV_expands": bool(f(EX0)["IV"] > f(EX)["IV"]),
+                          "I_shrinks": bool(f(EX0)["I"] < f(EX)["I"])},
+                "energy_balance": {"IV_expands": bool(f(EB0)["IV"] > f(EB)["IV"]),
+                                   "I_shrinks": bool(f(EB0)["I"] < f(EB)["I"])}},
             "cells_changed_exact": int(np.sum(EX != EX0)),
             "cells_changed_energy_balance": int(np.sum(EB != EB0))}
 

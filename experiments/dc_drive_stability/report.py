@@ -279,7 +279,7 @@ def markdown(s, rd) -> str:
              f"exact map, {ce['cells_changed_energy_balance']} in the energy-balance map; region IV "
              f"{ce['exact']['IV'][0]:.3%} -> {ce['exact']['IV'][1]:.3%}, region I "
              f"{ce['exact']['I'][0]:.3%} -> {ce['exact']['I'][1]:.3%} (exact). The paper's claim: "
-             f"\"{ce['paper_claim']}\".")
+             f"\"{ce['paper_claim']}\"" + _claim_verdict(ce) + ".")
     z = reg["zoom"]
     L.append(f"- Zoom on the veering (k1/k2 {z['k1_over_k2'][0]:.4g} to {z['k1_over_k2'][1]:.4g}, "
              f"{z['k1_over_k2'][2]} x {z['c2'][2]} cells, regions_zoom.png): exact "
@@ -377,3 +377,20 @@ def markdown(s, rd) -> str:
              "time_domain_<region>.csv (states and modal coordinates), frequencies.png, regions.png, "
              "growth_rates.png, time_domain.png.\n")
     return "\n".join(L) + "\n"
+
+
+def _claim_verdict(ce) -> str:
+    """Which half of the paper's c_em claim the maps reproduce."""
+    chk = ce.get("claim_check")
+    if not chk:
+        return ""
+    parts = []
+    for method in ("exact", "energy_balance"):
+        c = chk[method]
+        parts.append(f"{method.replace('_', ' ')}: region IV "
+                     f"{'expands' if c['IV_expands'] else 'does not expand'}, region I "
+                     f"{'shrinks' if c['I_shrinks'] else 'does not shrink'}")
+    return " -- our maps: " + "; ".join(parts) + (
+        " (c_em = 4 N.m.s/rad is small next to c1 = 100 and the boundaries' scale of 1e3, so "
+        "its effect is a few cells near the veering)")
+
