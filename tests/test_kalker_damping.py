@@ -81,3 +81,20 @@ def test_full_study(tmp_path):
     assert {c["law"] for c in summary["time_domain_checks"]} == {"Kalker linear", "Polach dry"}
     assert [d["table2"] for d in data["free_mode_descriptions"]][2].startswith("wheels of wheel-set")
     assert (tmp_path / "damping_vs_speed.png").exists() and (tmp_path / "report.md").exists()
+
+
+def test_polach_contact_cosimulation_decays_as_its_linearisation(chain, shipped_fmus):
+    """16 FMUs, Polach's dry law at 180 km/h and c11/4, a small anti-phase kick:
+    the wheelset mode decays at the rate of the linear model whose contact
+    damping is (k_A + k_S)/2 C1 r^2 / v (PARAMETERS.md 1.2 slope at s = 0)."""
+    sim = kd.cosimulate(chain, 0.25, 180.0, shipped_fmus["Wheel"].parent, stop=0.08, dw=0.1,
+                        law=3, polach_set=1)
+    assert sim["status"] == "completed" and sim["peak_creep"] < 2e-3
+    slope = kd.POLACH_SLOPE[1] * kd.C1_HERTZ * 0.25
+    ws = kd.wheelset_mode(chain.damped_modes(kd.contact_damping(chain, slope, 50.0)), chain)
+    assert sim["decay_sim"] == pytest.approx(ws.decay, rel=0.02)
+    assert sim["frequency_sim_hz"] == pytest.approx(ws.frequency_hz, rel=0.01)
+    # Kalker's slope (no Polach reduction) would predict a clearly faster decay
+    full = kd.wheelset_mode(chain.damped_modes(kd.contact_damping(chain, kd.C1_HERTZ * 0.25,
+                                                                  50.0)), chain)
+    assert full.decay > 1.2 * sim["decay_sim"]
