@@ -54,6 +54,41 @@ def test_implicit_is_neutrally_stable_and_second_order(shipped_fmus, fast):
     assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.05)
 
 
+@pytest.mark.parametrize("fast", [False, "auto"])
+def test_implicit_with_held_inputs_is_first_order_and_damps(shipped_fmus, fast):
+    """interpolation="hold": each inertia integrates the torque at t+h held
+    over the step, so for the relative motion x' = v, v' = -omega^2 x
+        x1 = x0 + h v0 + h^2/2 a1,  v1 = v0 + h a1,  a1 = -omega^2 x1,
+    a step matrix of determinant 1/D, D = 1 + (omega h)^2/2: a decay of
+    ln(D)/(2h) (about omega^2 h/4, first order) and the phase
+    arccos(trace / (2 sqrt(det))) per step, trace = (2 - (omega h)^2/2)/D."""
+    omega = 2 * math.pi * F_TWO_MASS
+    results = {}
+    for h in (1e-4, 5e-5):
+        df = two_mass(shipped_fmus, "implicit", h).simulate(0.05, OUT, fast=fast,
+                                                           implicit={"interpolation": "hold"})
+        assert df.attrs["status"] == "completed"
+        fit = fit_damped_sine(df.index.values, relative_speed(df))
+        D = 1 + (omega * h) ** 2 / 2
+        phase = math.acos((2 - (omega * h) ** 2 / 2) / D / (2 * math.sqrt(1 / D)))
+        assert fit.decay == pytest.approx(math.log(D) / (2 * h), rel=1e-3)
+        assert 2 * math.pi * fit.frequency == pytest.approx(phase / h, rel=1e-5)
+        results[h] = fit.decay
+    assert results[1e-4] / results[5e-5] == pytest.approx(2.0, rel=0.01)      # first order
+
+
+def test_held_inputs_stay_stable_where_linear_interpolation_is_not(shipped_fmus):
+    """omega h = 4 > 2 sqrt(3): Newmark's linear-acceleration behaviour grows,
+    the held inputs decay (unconditionally stable)."""
+    h = 4.0 / (2 * math.pi * F_TWO_MASS)
+    held = two_mass(shipped_fmus, "implicit", h).simulate(
+        40 * h, OUT, implicit={"interpolation": "hold"})
+    linear = two_mass(shipped_fmus, "implicit", h).simulate(40 * h, OUT, max_abs=1e9)
+    amp_held, amp_linear = np.abs(relative_speed(held)), np.abs(relative_speed(linear))
+    assert amp_held[-5:].max() < 0.5 * amp_held[:5].max()
+    assert amp_linear[-5:].max() > 10 * amp_linear[:5].max()
+
+
 @pytest.mark.parametrize("algorithm, fast", [("jacobi", False), ("gauss_seidel", False),
                                              ("jacobi", True), ("gauss_seidel", True)])
 def test_explicit_coupling_of_an_undamped_shaft_grows(shipped_fmus, algorithm, fast):

@@ -171,7 +171,9 @@ class Implicit:
         from u0 to u1; returns the concatenated outputs at t+h."""
         run = self.run
         if self.loop is not None and ks is None:
-            y, problem = self.loop.eval_step(t, h, u0, u1)
+            # the compiled loop interpolates from u0 to u1 for every FMU that can; holding the
+            # inputs at their t+h values is the same call with u0 = u1
+            y, problem = self.loop.eval_step(t, h, u1 if self.interpolation == "hold" else u0, u1)
             self.evaluations += 1
             if problem is not None:
                 from .fastpath import problem_error
