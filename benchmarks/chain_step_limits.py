@@ -80,7 +80,9 @@ def main(argv=None):
             A = np.block([[np.zeros((n, n)), np.eye(n)],
                           [-np.linalg.solve(M, Kmat), -np.linalg.solve(M, Cmat)]])
             lam = np.linalg.eigvals(A)
-            f_ref = np.sort(np.abs(lam[lam.imag > 1e-6].imag)) / (2 * math.pi)
+            # oscillating modes; the free rotation's double zero eigenvalue comes out of eig
+            # split into +-j delta with delta ~ sqrt(eps |A|) ~ 1e-3 rad/s: not a mode
+            f_ref = np.sort(np.abs(lam[lam.imag > 1.0].imag)) / (2 * math.pi)
             f_ref = np.concatenate([[0.0], f_ref])
         w0 = V[:, 1:] @ np.ones(6)
         for algorithm, options in ALGORITHMS:
