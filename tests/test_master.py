@@ -240,6 +240,35 @@ def test_divergence_keeps_partial_results(shipped_fmus, tmp_path):
     assert len(saved) == len(df)
 
 
+@pytest.mark.parametrize("fast", [False, "auto"])
+def test_divergence_by_max_abs_says_which_value_and_why(shipped_fmus, fast):
+    topo = two_mass(shipped_fmus, "jacobi", 2e-4)
+    with pytest.warns(RuntimeWarning, match="diverged"):
+        df = topo.simulate(1.0, OUT, fast=fast, max_abs=1e5)
+    assert df.attrs["status"] == "diverged" and 0 < df.index[-1] < 1.0
+    assert "exceeds max_abs = 100000" in df.attrs["message"], df.attrs["message"]
+
+
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss_seidel"])
+def test_a_last_shorter_step_sees_time_varying_inputs_at_its_start(shipped_fmus, algorithm):
+    """stop = 10.5 steps: the half step at the end takes the torque of its own
+    start time on both paths; J w' = 1000 t integrates to 500 t^2 / J at the
+    step boundaries for inputs held over each step: sum of 1000 t_k h_k."""
+    def run(fast):
+        topo = Topology(step_size=1e-3, algorithm=algorithm)
+        m = topo.add("motor", shipped_fmus["Inertia"], J=2.0)
+        topo.free(m.flange_b)
+        topo.set_input("motor.flange_a.tau", lambda t: 1000.0 * t)
+        return topo.simulate(0.0105, ["motor.w"], fast=fast)
+    t_k = np.arange(11) * 1e-3
+    h_k = np.r_[np.full(10, 1e-3), 0.5e-3]
+    expected = np.sum(1000.0 * t_k * h_k) / 2.0
+    for fast in (False, "auto"):
+        df = run(fast)
+        assert df.index[-1] == pytest.approx(0.0105)
+        assert df["motor.w"].iloc[-1] == pytest.approx(expected, rel=1e-9), fast
+
+
 def test_interruption_keeps_partial_results(shipped_fmus):
     topo = two_mass(shipped_fmus, "gauss_seidel", 1e-4, free_wheel=False)
 

@@ -137,3 +137,47 @@ def test_discarded_step_without_rollback_is_an_error(shipped_fmus, monkeypatch):
         df = topo.simulate(0.01, ["motor.phi"], fast=False)
     assert df.attrs["status"] == "error"
     assert "motor discarded the step at t = 0" in df.attrs["message"]
+
+
+def test_implicit_algorithm_passes_integer_and_boolean_connections(pyfmus, shipped_fmus,
+                                                                  monkeypatch):
+    """PythonFMU slaves cannot save their state, but the Sink is stateless
+    (its outputs are its inputs of the last step), so a no-op FMU state is
+    exact for it: declared rollback-capable here, the topology runs on the
+    implicit algorithm, which must still pass Integer and Boolean values on."""
+    import copy
+    topo = Topology(step_size=1e-3)
+    motor = topo.add("motor", shipped_fmus["Inertia"], J=2.0, w=1.0)
+    topo.free(motor.flange_a)
+    topo.set_input(motor.flange_b.instance + ".flange_b.tau", lambda t: 10.0 * t)
+    first = topo.add("first", pyfmus["Sink"])
+    second = topo.add("second", pyfmus["Sink"])
+    for inst in (first, second):
+        inst.info = copy.copy(inst.info)
+        inst.info.capabilities = {**inst.info.capabilities, "rollback": True}
+    stateless = ("first", "second")
+    for method in ("get_state", "set_state", "free_state"):
+        original = getattr(slave_module.Slave, method)
+        monkeypatch.setattr(slave_module.Slave, method,
+                            lambda self, *a, _o=original: None if self.name in stateless
+                            else _o(self, *a))
+    topo.set_input(first.n_in, 7)
+    topo.set_input(first.b_in, True)
+    topo.connect(first.n_out, second.n_in)
+    topo.connect(first.b_out, second.b_in)
+    assert topo.validate().algorithm == "implicit"
+    df = topo.simulate(0.01, ["second.n_out", "second.b_out", "second.x", "motor.w"])
+    assert df.attrs["status"] == "completed" and df.attrs["algorithm"] == "implicit"
+    assert df["second.n_out"].iloc[-1] == 7 and bool(df["second.b_out"].iloc[-1]) is True
+    assert df["second.x"].iloc[-1] == 7.0
+    assert df["motor.w"].iloc[-1] == pytest.approx(1.0 + 5.0 * 0.01 ** 2 / 2.0, rel=1e-9)
+
+
+def test_a_function_of_time_on_an_integer_input_is_refused(pyfmus):
+    topo = Topology(step_size=1e-3)
+    sink = topo.add("sink", pyfmus["Sink"])
+    topo.set_input(sink.n_in, lambda t: int(1000 * t))
+    topo.set_input(sink.b_in, False)
+    with pytest.raises(TopologyError, match=r"sink\.n_in is Integer: functions of time are "
+                                            r"supported for Real inputs only"):
+        topo.validate()

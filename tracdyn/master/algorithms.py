@@ -271,6 +271,11 @@ class Implicit:
     # ---------------------------------------------------------------- the step
     def step(self, t, h):
         run = self.run
+        # Integer and Boolean connections are piecewise constant: exchanged once, at t, in
+        # dependency order, before the FMU states are saved (so every re-run of the step sees
+        # them); they are not iterated (no derivatives), like events between steps
+        for k in run.plan.order:
+            run.apply_other_inputs(k)
         if self.loop is not None:
             states = []
             problem = self.loop.save_states()

@@ -49,18 +49,27 @@ def make_loop(run, plan, fast):
     return loop
 
 
-def problem_error(problem, run):
-    """The exception of the runner that a FastLoop Problem stands for."""
+def problem_error(problem, run, max_abs=None):
+    """The exception of the runner that a FastLoop Problem stands for, with
+    the message the pure-Python path gives for the same event."""
     from .algorithms import StepDiscarded
     if problem.kind in ("output", "record"):
-        return Diverged(f"{problem.slave_name}.{problem.variable} = {problem.value!r} at "
-                        f"t = {problem.time:.9g} s")
+        name, v = f"{problem.slave_name}.{problem.variable}", problem.value
+        if max_abs and np.isfinite(v):
+            return Diverged(f"|{name}| = {abs(v):.6g} exceeds max_abs = {max_abs:g} at "
+                            f"t = {problem.time:.9g} s")
+        return Diverged(f"{name} = {v!r} at t = {problem.time:.9g} s")
     if problem.kind == "status" and problem.slave is not None:
         slave = run.slaves[problem.slave]
-        message = f"{problem.message}{slave._last_message()}"
         if problem.status == 2 and problem.function == "fmi2DoStep":
             terminated = slave.terminated()
+            last = slave.last_successful_time()
+            what = "asked to terminate" if terminated else "discarded the step"
+            message = (f"{slave.name} {what} at t = {problem.time:.9g}"
+                       + (f" (last successful time {last:.9g})" if last is not None else "")
+                       + slave._last_message())
             return StepDiscarded(slave.name, problem.time, terminated, message)
+        message = f"{problem.message}{slave._last_message()}"
         return SimulationError(message, instance=slave.name, time=problem.time)
     return SimulationError(problem.message)
 
@@ -105,7 +114,7 @@ class FastStepper:
             bar.update(min(bar.total - bar.n, t - t_start - bar.n))
         if result.problem is not None:
             run.time = t
-            raise problem_error(result.problem, run)
+            raise problem_error(result.problem, run, self.max_abs)
         # aim at ~0.1 s of wall time per chunk
         if elapsed > 0:
             self.chunk = int(min(max(self.chunk * min(4.0, 0.1 / elapsed), 64), 1_000_000))
@@ -115,12 +124,15 @@ class FastStepper:
         return t, n
 
     def _partial_step(self, t, h, recorder, n):
-        run = self.run
-        result = self.loop.run(t, h, 1, algorithm=self.algorithm, max_abs=self.max_abs,
-                               out=np.zeros((2, self.loop.rec_width)), refresh=False,
-                               decimation=1)
+        run, loop = self.run, self.loop
+        ext = None
+        if loop.callable_slots:                   # inputs given as functions of time, at t
+            ext = np.array([[run.plan.external[s].at(t) for s in loop.callable_slots]])
+        result = loop.run(t, h, 1, algorithm=self.algorithm, ext_values=ext,
+                          max_abs=self.max_abs, out=np.zeros((2, loop.rec_width)),
+                          refresh=False, decimation=1)
         if result.problem is not None:
-            raise problem_error(result.problem, run)
+            raise problem_error(result.problem, run, self.max_abs)
         recorder.add(t + h, run.reorder(result.records)[-1, 1:], force=True)
         return t + h, n + 1
 

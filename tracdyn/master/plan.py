@@ -125,6 +125,11 @@ def make_plan(topology: Topology, algorithm: str) -> Plan:
     for sig, value in topology.inputs.items():
         var = topology.variable(sig)
         if var.type != "Real":
+            if callable(value.value):
+                raise TopologyError(
+                    f"input {sig} is {var.type}: functions of time are supported for Real "
+                    f"inputs only; give it a constant (set_input({str(sig)!r}, value)) or drive "
+                    f"it from an FMU output")
             continue                                   # set once, as a start value
         s = slot(sig)
         external[s] = value

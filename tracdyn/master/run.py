@@ -90,6 +90,11 @@ class Runner:
         ip = self.plan.instances[k]
         if ip.in_vr:
             self.slaves[k].set_real(ip.in_vr, signals[ip.in_slot])
+        self.apply_other_inputs(k)
+
+    def apply_other_inputs(self, k: int):
+        """Integer and Boolean connections: the source's current value."""
+        ip = self.plan.instances[k]
         if ip.other_links:
             index = {n: i for i, n in enumerate(self.plan.names)}
             for var, source, _ in ip.other_links:
