@@ -269,7 +269,8 @@ def test_a_last_shorter_step_sees_time_varying_inputs_at_its_start(shipped_fmus,
         assert df["motor.w"].iloc[-1] == pytest.approx(expected, rel=1e-9), fast
 
 
-def test_interruption_keeps_partial_results(shipped_fmus):
+@pytest.mark.parametrize("fast", [False, "auto"])
+def test_interruption_keeps_partial_results(shipped_fmus, fast):
     topo = two_mass(shipped_fmus, "gauss_seidel", 1e-4, free_wheel=False)
 
     def load(t):
@@ -279,7 +280,7 @@ def test_interruption_keeps_partial_results(shipped_fmus):
 
     topo.set_input("wheel.flange_b.tau", load)
     with pytest.warns(RuntimeWarning, match="interrupted"):
-        df = topo.simulate(1.0, OUT, fast=False)
+        df = topo.simulate(1.0, OUT, fast=fast)
     assert df.attrs["status"] == "interrupted"
     assert 0.009 < df.index[-1] < 0.0102
     assert "t = 0.01" in df.attrs["message"]

@@ -84,11 +84,15 @@ class FastStepper:
         self.max_abs = max_abs or 0.0
         self.chunk = 256
         self.buffer = None
+        self.pending = None       # an exception of an input function, raised after the steps before it
 
     def advance(self, t_start, n, h, stop, recorder, bar):
         """Steps from step index n (time t_start + n h) towards ``stop``;
         returns (t, n) after the chunk."""
         run, loop = self.run, self.loop
+        if self.pending is not None:
+            exc, self.pending = self.pending, None
+            raise exc
         remaining = int(np.floor((stop - t_start) / h - n + 1e-9))
         if remaining <= 0:                            # a last, shorter step
             t = t_start + n * h
@@ -96,9 +100,20 @@ class FastStepper:
         steps = min(self.chunk, remaining)
         ext = None
         if loop.callable_slots:
+            # the input functions for the whole chunk, ahead of the steps; one that raises
+            # (Ctrl-C inside it, a bad value) stops the chunk there: the steps before it run
+            # and the exception follows on the next call, at the time it belongs to
             times = t_start + (n + np.arange(steps)) * h
-            ext = np.array([[run.plan.external[s].at(tk) for s in loop.callable_slots]
-                            for tk in times])
+            values = []
+            try:
+                for tk in times:
+                    values.append([run.plan.external[s].at(tk) for s in loop.callable_slots])
+            except BaseException as exc:              # noqa: B036 (re-raised below or next call)
+                if not values:
+                    raise
+                self.pending = exc
+            steps = len(values)
+            ext = np.array(values)
         rows = steps // self.decimation + 2
         if self.buffer is None or len(self.buffer) < rows:
             self.buffer = np.zeros((rows, loop.rec_width))
