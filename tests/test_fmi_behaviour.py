@@ -184,3 +184,55 @@ def test_bad_parameters_are_refused_at_initialization(shipped_fmus, fmu_name, na
         assert name in text and f"{fmu_name}" in text, text
     finally:
         inst.close()
+
+
+def _out_of_bounds(var):
+    """A value outside the declared [min, max] of a parameter, or None."""
+    cast = int if var.type == "Integer" else float
+    if var.min is not None:
+        lo = cast(var.min)
+        return lo - (1 if var.type == "Integer" else 1.0 + abs(lo))
+    if var.max is not None:
+        hi = cast(var.max)
+        return hi + (1 if var.type == "Integer" else 1.0 + abs(hi))
+    return None
+
+
+def test_every_bounded_parameter_of_every_fmu_is_refused_outside_its_bounds(shipped_fmus,
+                                                                          tmp_path):
+    """For each shipped FMU and each parameter with a declared min or max: a
+    value beyond it is refused, at fmi2Set* or at initialisation, with a
+    logged message that names the parameter."""
+    from fmpy import extract, read_model_description
+    checked, missed = 0, []
+    for fmu_name, path in sorted(shipped_fmus.items()):
+        unzipdir = extract(str(path), str(tmp_path / fmu_name))
+        md = read_model_description(unzipdir)
+        for var in md.modelVariables:
+            if var.causality != "parameter" or var.type not in ("Real", "Integer"):
+                continue
+            value = _out_of_bounds(var)
+            if value is None:
+                continue
+            inst = Instance(path, unzipdir=unzipdir)
+            try:
+                inst.slave.setupExperiment(startTime=0.0)
+                refused = False
+                try:
+                    inst.set(**{var.name: value})
+                except FMICallException:
+                    refused = True
+                if not refused:
+                    try:
+                        inst.slave.enterInitializationMode()
+                        inst.slave.exitInitializationMode()
+                    except FMICallException:
+                        refused = True
+                text = " ".join(inst.errors())
+                if not (refused and var.name in text):
+                    missed.append((fmu_name, var.name, value, text[:120]))
+                checked += 1
+            finally:
+                inst.close()
+    assert checked > 100
+    assert not missed, missed
