@@ -22,7 +22,10 @@ bit after the Python run's steps.
 A second table measures the same chains through the master itself,
 ``Topology.simulate`` with its default (compiled) path and with ``fast=False``
 (its pure-Python path): validation, initialisation and recording of one
-output included, setup time subtracted (a one-step run).
+output included, setup time subtracted (a one-step run). A third table does
+the same with the implicit algorithm, whose steps save and restore every
+FMU's state and evaluate candidate steps until the interface converges, so its
+cost per FMU-step is several doSteps plus the Newton update.
 
 The last line reads `chain13 default_us=<number> python_us=<number>`, from the
 master-level table.
@@ -187,14 +190,23 @@ def main(argv=None):
         master[name] = (default_us, python_us)
         print(f"{name:8s} {len(kinds):4d} {default_us:11.3f} {python_us:10.3f} "
               f"{python_us / default_us:7.1f}")
+    print()
+    print("through the master with the implicit algorithm (rollback, candidate steps, Newton):")
+    print(f"{'chain':8s} {'FMUs':>4s} {'default_us':>11s} {'python_us':>10s} {'ratio':>7s}")
+    for name, kinds in CHAINS.items():
+        topo = chain_topology(paths, kinds, algorithm="implicit")
+        d_us = per_fmu_step(topo, len(kinds), max(args.python_steps, 200), fast="auto")
+        p_us = per_fmu_step(topo, len(kinds), max(args.python_steps // 4, 100), fast=False)
+        print(f"{name:8s} {len(kinds):4d} {d_us:11.3f} {p_us:10.3f} {p_us / d_us:7.1f}")
+    print()
     default_us, python_us = master["chain13"]
     print(f"chain13 default_us={default_us:.3f} python_us={python_us:.3f}")
 
 
-def chain_topology(paths, kinds):
+def chain_topology(paths, kinds, algorithm="gauss_seidel"):
     """The same alternating chain as a Topology (free or constant ends)."""
     from tracdyn.master import Topology
-    topo = Topology(step_size=H, algorithm="gauss_seidel")
+    topo = Topology(step_size=H, algorithm=algorithm)
     prev = None
     for i, k in enumerate(kinds):
         if k == "I":
