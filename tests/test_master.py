@@ -83,7 +83,8 @@ def test_held_inputs_stay_stable_where_linear_interpolation_is_not(shipped_fmus)
     h = 4.0 / (2 * math.pi * F_TWO_MASS)
     held = two_mass(shipped_fmus, "implicit", h).simulate(
         40 * h, OUT, implicit={"interpolation": "hold"})
-    linear = two_mass(shipped_fmus, "implicit", h).simulate(40 * h, OUT, max_abs=1e9)
+    with pytest.warns(RuntimeWarning, match="diverged"):
+        linear = two_mass(shipped_fmus, "implicit", h).simulate(40 * h, OUT, max_abs=1e9)
     amp_held, amp_linear = np.abs(relative_speed(held)), np.abs(relative_speed(linear))
     assert amp_held[-5:].max() < 0.5 * amp_held[:5].max()
     assert amp_linear[-5:].max() > 10 * amp_linear[:5].max()
