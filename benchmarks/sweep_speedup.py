@@ -30,6 +30,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from tracdyn.analysis.sweep import Simulation, fitted_frequency, grid, sweep  # noqa: E402
+from tracdyn.analysis.torsion import Coupling, TorsionChain  # noqa: E402
 from tracdyn.builder import build_fmu  # noqa: E402
 
 J1 = 2.1
@@ -42,16 +43,9 @@ class ThreeFmuShaft:
         self.step = step
 
     def __call__(self, fmu_paths, point):
-        from tracdyn.master import Topology
-        drive = Topology(step_size=self.step)
-        motor = drive.add("motor", fmu_paths["Inertia"], J=J1, w=10.0)
-        shaft = drive.add("shaft", fmu_paths["SpringDamper"], c=point["c"])
-        wheel = drive.add("wheel", fmu_paths["Inertia"], J=point["J"])
-        drive.connect(motor.flange_b, shaft.flange_a)
-        drive.connect(shaft.flange_b, wheel.flange_a)
-        drive.free(motor.flange_a)
-        drive.free(wheel.flange_b)
-        return drive
+        chain = TorsionChain([J1, point["J"]], [Coupling(point["c"], name="shaft")],
+                             ["motor", "wheel"])
+        return chain.topology(fmu_paths, step_size=self.step, w0=[10.0, 0.0])
 
 
 class TimedSimulation(Simulation):

@@ -166,7 +166,6 @@ def cosimulate(chain, c1_factor, v_kmh, fmu_dir, stop=0.25, step=5e-5, dw=0.5, l
     F = C1 s with the FMU's creep s = (r w - v)/v_ref; 3 is Polach's model
     (``polach_set`` 1 dry, 2 wet), nonlinear in the creep, whose small-creep
     slope is (k_A + k_S)/2 C1."""
-    from tracdyn.master import Topology
     v = v_kmh / 3.6
     omega_wheel = v / R_WHEEL
     speeds = {}
@@ -175,20 +174,11 @@ def cosimulate(chain, c1_factor, v_kmh, fmu_dir, stop=0.25, step=5e-5, dw=0.5, l
         speeds[chain.names[k]] = omega_wheel * ratio
         if k > 0:
             ratio *= chain.couplings[k - 1].ratio
-    topo = Topology(step_size=step)
-    inst = {}
-    for name, J in zip(chain.names, chain.inertias):
-        w0 = speeds[name] + (dw if name == WHEELS[0] else -dw if name == WHEELS[1] else 0.0)
-        fmu = "Wheel.fmu" if name in WHEELS else "Inertia.fmu"
-        inst[name] = topo.add(name, fmu_dir / fmu, J=J, w=w0)
-    for k, cp in enumerate(chain.couplings):
-        kind = "GearMesh.fmu" if cp.is_gear else "SpringDamper.fmu"
-        values = dict(c=cp.c, d=cp.d) | ({"ratio": cp.ratio} if cp.is_gear else {})
-        el = topo.add(cp.name, fmu_dir / kind, **values)
-        topo.connect(inst[chain.names[k]].flange_b, el.flange_a)
-        topo.connect(el.flange_b, inst[chain.names[k + 1]].flange_a)
-    topo.free(inst[chain.names[0]].flange_a)
-    topo.free(inst[chain.names[-1]].flange_b)
+    w0 = {name: speeds[name] + (dw if name == WHEELS[0] else -dw if name == WHEELS[1] else 0.0)
+          for name in chain.names}
+    topo = chain.topology(fmu_dir, step_size=step, w0=[w0[name] for name in chain.names],
+                          inertia_fmus={name: "Wheel" for name in WHEELS})
+    inst = {name: topo.instances[name] for name in WHEELS}
     train = topo.add("train", fmu_dir / "TrainMass.fmu", m_loco=M_WHEELSET_SHARE, m_train=0.0,
                      resistance=2, davis_A=0.0, davis_B=0.0, davis_C=0.0, v=v)
     for k, name in enumerate(WHEELS, start=1):

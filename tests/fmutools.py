@@ -109,6 +109,28 @@ class Instance:
             shutil.rmtree(self.unzipdir, ignore_errors=True)
 
 
+
+def refusal(fmu_path, name, value, unzipdir=None):
+    """Where an FMU refuses ``name = value`` before running: "set" (fmi2Set*
+    outside min/max), "enter" or "exit" (the checks of initialisation), or
+    None when it accepts it; and the text of the errors it logged."""
+    inst = Instance(fmu_path, unzipdir=unzipdir)
+    try:
+        inst.slave.setupExperiment(startTime=0.0)
+        where = "set"
+        try:
+            inst.set(**{name: value})
+            where = "enter"
+            inst.slave.enterInitializationMode()
+            where = "exit"
+            inst.slave.exitInitializationMode()
+            where = None
+        except FMICallException:
+            pass
+        return where, " ".join(inst.errors())
+    finally:
+        inst.close()
+
 def simulate(fmu_path, stop, step, outputs, start_values=None, solver=None, tolerance=None,
              inputs=None):
     inst = Instance(fmu_path)

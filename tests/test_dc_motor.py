@@ -11,7 +11,7 @@ import pytest
 from scipy.integrate import simpson
 from scipy.optimize import brentq, curve_fit
 
-from fmutools import FMICallException, Instance
+from fmutools import FMICallException, Instance, refusal
 from tracdyn.analysis.signals import fit_damped_sine
 
 TIGHT = {"solver.rtol": 1e-10, "solver.atol": 1e-10}
@@ -227,17 +227,6 @@ def test_series_motor_torque_is_even_in_the_current(shipped_fmus):
     ("SeriesDCMotor", "R", 0.0), ("SeriesDCMotor", "L", 0.0), ("SeriesDCMotor", "J", 0.0),
     ("SeriesDCMotor", "k_n", 0.0), ("SeriesDCMotor", "i_n", 0.0), ("SeriesDCMotor", "a", -0.5)])
 def test_bad_parameters_are_refused_at_initialization(shipped_fmus, fmu_name, name, value):
-    inst = Instance(shipped_fmus[fmu_name])
-    try:
-        inst.slave.setupExperiment(startTime=0.0)
-        try:
-            inst.set(**{name: value})        # may already be refused here (outside min/max)
-        except FMICallException:
-            pass
-        else:
-            with pytest.raises(FMICallException):
-                inst.slave.enterInitializationMode()
-        text = " ".join(inst.errors())
-        assert re.search(rf"\b{re.escape(name)}\b", text) and fmu_name in text, text
-    finally:
-        inst.close()
+    where, text = refusal(shipped_fmus[fmu_name], name, value)
+    assert where in ("set", "enter"), where       # outside min/max, or at initialisation
+    assert re.search(rf"\b{re.escape(name)}\b", text) and fmu_name in text, text

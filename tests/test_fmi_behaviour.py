@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from fmutools import FMICallException, Instance
+from fmutools import FMICallException, Instance, refusal
 
 START = {"inertia1.w": 10.0, "shaft.d": 20.0}
 
@@ -170,20 +170,9 @@ def test_setting_an_output_is_an_error(inertia):
                                                     ("SpringDamper", "c", -1.0e5),
                                                     ("GearMesh", "ratio", 0.0)])
 def test_bad_parameters_are_refused_at_initialization(shipped_fmus, fmu_name, name, value):
-    inst = Instance(shipped_fmus[fmu_name])
-    try:
-        inst.slave.setupExperiment(startTime=0.0)
-        try:
-            inst.set(**{name: value})        # may already be refused here (outside min/max)
-        except FMICallException:
-            pass
-        else:
-            with pytest.raises(FMICallException):
-                inst.slave.enterInitializationMode()
-        text = " ".join(inst.errors())
-        assert name in text and f"{fmu_name}" in text, text
-    finally:
-        inst.close()
+    where, text = refusal(shipped_fmus[fmu_name], name, value)
+    assert where in ("set", "enter"), where       # outside min/max, or at initialisation
+    assert name in text and f"{fmu_name}" in text, text
 
 
 def _out_of_bounds(var):
@@ -214,25 +203,9 @@ def test_every_bounded_parameter_of_every_fmu_is_refused_outside_its_bounds(ship
             value = _out_of_bounds(var)
             if value is None:
                 continue
-            inst = Instance(path, unzipdir=unzipdir)
-            try:
-                inst.slave.setupExperiment(startTime=0.0)
-                refused = False
-                try:
-                    inst.set(**{var.name: value})
-                except FMICallException:
-                    refused = True
-                if not refused:
-                    try:
-                        inst.slave.enterInitializationMode()
-                        inst.slave.exitInitializationMode()
-                    except FMICallException:
-                        refused = True
-                text = " ".join(inst.errors())
-                if not (refused and var.name in text):
-                    missed.append((fmu_name, var.name, value, text[:120]))
-                checked += 1
-            finally:
-                inst.close()
+            where, text = refusal(path, var.name, value, unzipdir=unzipdir)
+            if where is None or var.name not in text:
+                missed.append((fmu_name, var.name, value, text[:120]))
+            checked += 1
     assert checked > 100
     assert not missed, missed

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from fmutools import FMICallException, Instance
+from fmutools import FMICallException, Instance, refusal
 
 R_WHEEL = 0.575
 V_EPS = 0.1
@@ -442,20 +442,9 @@ def test_train_at_rest_stays_at_rest_and_moves_backwards_under_a_pull(train):
     ("TrainMassBoBo", "v_eps", 0.0), ("TrainMassBoBo", "m_train", -1.0),
 ])
 def test_bad_parameters_are_refused_at_initialization(shipped_fmus, fmu_name, name, value):
-    inst = Instance(shipped_fmus[fmu_name])
-    try:
-        inst.slave.setupExperiment(startTime=0.0)
-        try:
-            inst.set(**{name: value})        # may already be refused here (outside min/max)
-        except FMICallException:
-            pass
-        else:
-            with pytest.raises(FMICallException):
-                inst.slave.enterInitializationMode()
-        text = " ".join(inst.errors())
-        assert name in text and fmu_name in text, text
-    finally:
-        inst.close()
+    where, text = refusal(shipped_fmus[fmu_name], name, value)
+    assert where in ("set", "enter"), where       # outside min/max, or at initialisation
+    assert name in text and fmu_name in text, text
 
 
 def test_c11_given_directly_lifts_the_table_range_check(contact):

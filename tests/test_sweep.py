@@ -69,16 +69,9 @@ def two_mass_frequency(point):
 
 def shaft_from_three_fmus(fmu_paths, point):
     """A multi-FMU topology per point: Inertia - SpringDamper - Inertia."""
-    from tracdyn.master import Topology
-    drive = Topology(step_size=2e-5, algorithm="gauss_seidel")
-    motor = drive.add("motor", fmu_paths["Inertia"], J=J1, w=10.0)
-    shaft = drive.add("shaft", fmu_paths["SpringDamper"], c=point["c"])
-    wheel = drive.add("wheel", fmu_paths["Inertia"], J=point["J"])
-    drive.connect(motor.flange_b, shaft.flange_a)
-    drive.connect(shaft.flange_b, wheel.flange_a)
-    drive.free(motor.flange_a)
-    drive.free(wheel.flange_b)
-    return drive
+    chain = TorsionChain([J1, point["J"]], [Coupling(point["c"], name="shaft")],
+                         ["motor", "wheel"])
+    return chain.topology(fmu_paths, step_size=2e-5, algorithm="gauss_seidel", w0=[10.0, 0.0])
 
 
 class RecordingSimulation(Simulation):

@@ -8,6 +8,7 @@ one FMU per component.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -95,11 +96,23 @@ class TorsionChain:
         return np.sqrt(np.clip(w2, 0.0, None)) / (2 * np.pi), V
 
     def topology(self, fmu_dir="fmus", step_size=1e-4, algorithm="auto", w0=None,
-                 phi0=None, **topology_options):
+                 phi0=None, inertia_fmus=None, **topology_options):
         """One Inertia FMU per inertia and one SpringDamper or GearMesh FMU per
-        coupling; free ends; optional initial angles and speeds."""
+        coupling; free ends; optional initial angles and speeds.
+
+        ``fmu_dir`` is the folder of the FMUs (``<name>.fmu``) or a mapping
+        FMU name -> path (as a sweep's workers get them); ``inertia_fmus``
+        maps inertia names to another FMU with the same flanges (for example
+        ``{"wheel_a": "Wheel"}``, whose extra ``rail`` flange is left to the
+        caller to connect)."""
         from ..master import Topology
-        fmu_dir = Path(fmu_dir)
+        if isinstance(fmu_dir, Mapping):
+            paths = {name: Path(p) for name, p in fmu_dir.items()}
+            fmu = paths.__getitem__
+        else:
+            def fmu(name, folder=Path(fmu_dir)):
+                return folder / f"{name}.fmu"
+        inertia_fmus = inertia_fmus or {}
         topo = Topology(step_size=step_size, algorithm=algorithm, **topology_options)
         masses = []
         for k, (name, J) in enumerate(zip(self.names, self.inertias)):
@@ -108,12 +121,12 @@ class TorsionChain:
                 values["w"] = float(w0[k])
             if phi0 is not None:
                 values["phi"] = float(phi0[k])
-            masses.append(topo.add(name, fmu_dir / "Inertia.fmu", **values))
+            masses.append(topo.add(name, fmu(inertia_fmus.get(name, "Inertia")), **values))
         for k, cp in enumerate(self.couplings):
             if cp.is_gear:
-                el = topo.add(cp.name, fmu_dir / "GearMesh.fmu", c=cp.c, d=cp.d, ratio=cp.ratio)
+                el = topo.add(cp.name, fmu("GearMesh"), c=cp.c, d=cp.d, ratio=cp.ratio)
             else:
-                el = topo.add(cp.name, fmu_dir / "SpringDamper.fmu", c=cp.c, d=cp.d)
+                el = topo.add(cp.name, fmu("SpringDamper"), c=cp.c, d=cp.d)
             topo.connect(masses[k].flange_b, el.flange_a)
             topo.connect(el.flange_b, masses[k + 1].flange_a)
         topo.free(masses[0].flange_a)

@@ -146,6 +146,7 @@ class Implicit:
                 self.external_inputs[j] = True
         self.ext_j = np.flatnonzero(self.external_inputs)
         self.ext_slots = in_slot[self.ext_j]
+        self.other_order = [k for k in plan.order if plan.instances[k].other_links]
         self.interp = [run.slaves[k].info.capabilities["interpolate_inputs"] and
                        interpolation == "linear" for k in range(len(run.slaves))]
         self._J = None
@@ -274,7 +275,7 @@ class Implicit:
         # Integer and Boolean connections are piecewise constant: exchanged once, at t, in
         # dependency order, before the FMU states are saved (so every re-run of the step sees
         # them); they are not iterated (no derivatives), like events between steps
-        for k in run.plan.order:
+        for k in self.other_order:
             run.apply_other_inputs(k)
         if self.loop is not None:
             states = []

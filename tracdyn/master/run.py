@@ -96,9 +96,9 @@ class Runner:
         """Integer and Boolean connections: the source's current value."""
         ip = self.plan.instances[k]
         if ip.other_links:
-            index = {n: i for i, n in enumerate(self.plan.names)}
             for var, source, _ in ip.other_links:
-                value = self.slaves[index[source.instance]].get_values([source.variable])[0]
+                value = self.slaves[self.plan.names.index(source.instance)].get_values(
+                    [source.variable])[0]
                 self.slaves[k].set_values({var.name: value})
 
     def collect_outputs(self, k: int, values=None):
