@@ -4,6 +4,8 @@ Equations and unknowns are plain indices here; the caller keeps the meaning.
 """
 from __future__ import annotations
 
+from ..graph import strongly_connected_components
+
 
 def maximum_matching(incidence: list[set[int]], n_unknowns: int) -> dict[int, int]:
     """Maximum bipartite matching (augmenting paths). ``incidence[e]`` is the
@@ -81,47 +83,4 @@ def blt_blocks(incidence: list[set[int]], matching: dict[int, int]) -> list[list
     n = len(incidence)
     deps = [sorted(eq_of[u] for u in incidence[e] if u != matching[e]) for e in range(n)]
 
-    index = {}
-    low = {}
-    on_stack = set()
-    stack: list[int] = []
-    blocks: list[list[int]] = []
-    counter = [0]
-
-    # iterative Tarjan (models can be large)
-    for start in range(n):
-        if start in index:
-            continue
-        work = [(start, 0)]
-        while work:
-            v, i = work.pop()
-            if i == 0:
-                index[v] = low[v] = counter[0]
-                counter[0] += 1
-                stack.append(v)
-                on_stack.add(v)
-            recurse = False
-            for j in range(i, len(deps[v])):
-                w = deps[v][j]
-                if w not in index:
-                    work.append((v, j + 1))
-                    work.append((w, 0))
-                    recurse = True
-                    break
-                if w in on_stack:
-                    low[v] = min(low[v], index[w])
-            if recurse:
-                continue
-            if low[v] == index[v]:
-                block = []
-                while True:
-                    w = stack.pop()
-                    on_stack.discard(w)
-                    block.append(w)
-                    if w == v:
-                        break
-                blocks.append(sorted(block))
-            if work:
-                parent = work[-1][0]
-                low[parent] = min(low[parent], low[v])
-    return blocks
+    return [sorted(block) for block in strongly_connected_components(range(n), deps.__getitem__)]

@@ -9,11 +9,16 @@ the instance depend on whatever drives that input.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..codegen import units as unitlib
+from ..graph import strongly_connected_components, topological_order
 from .errors import TopologyError
-from .topology import Connection, InputValue, Signal, Topology, units_agree
+
+if TYPE_CHECKING:                   # topology.py imports this module
+    from .topology import Connection, InputValue, Signal, Topology
 
 TYPE_CLASS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer",
               "Boolean": "Boolean", "String": "String"}
@@ -66,7 +71,7 @@ def make_plan(topology: Topology, algorithm: str) -> Plan:
 
     for name, inst in topology.instances.items():
         for var in inst.info.inputs:
-            sig = Signal(name, var.name)
+            sig = inst[var.name]
             got = drivers.get(sig, [])
             if not got:
                 hint = ""
@@ -181,59 +186,18 @@ def algebraic_loops(topology: Topology) -> list[list[Signal]]:
     edges: dict[Signal, set[Signal]] = {}
     for c in topology.connections:
         edges.setdefault(c.source, set()).add(c.target)
-    for name, inst in topology.instances.items():
+    for inst in topology.instances.values():
         for out in inst.info.outputs:
             for inp in _feedthrough(inst.info, out.name):
-                edges.setdefault(Signal(name, inp), set()).add(Signal(name, out.name))
+                edges.setdefault(inst[inp], set()).add(inst[out.name])
+    nodes = sorted(set(edges) | {v for vs in edges.values() for v in vs}, key=str)
     loops = []
-    for component in _sccs(edges):
+    for component in strongly_connected_components(
+            nodes, lambda v: sorted(edges.get(v, ()), key=str)):
         if len(component) < 2:
             continue
         loops.append(_cycle_in(component, edges))
     return loops
-
-
-def _sccs(edges):
-    index, low, stack, on, out = {}, {}, [], set(), []
-    counter = [0]
-    nodes = sorted(set(edges) | {v for vs in edges.values() for v in vs}, key=str)
-    for start in nodes:
-        if start in index:
-            continue
-        work = [(start, iter(sorted(edges.get(start, ()), key=str)))]
-        index[start] = low[start] = counter[0]
-        counter[0] += 1
-        stack.append(start)
-        on.add(start)
-        while work:
-            v, it = work[-1]
-            advanced = False
-            for w in it:
-                if w not in index:
-                    index[w] = low[w] = counter[0]
-                    counter[0] += 1
-                    stack.append(w)
-                    on.add(w)
-                    work.append((w, iter(sorted(edges.get(w, ()), key=str))))
-                    advanced = True
-                    break
-                if w in on:
-                    low[v] = min(low[v], index[w])
-            if advanced:
-                continue
-            work.pop()
-            if work:
-                low[work[-1][0]] = min(low[work[-1][0]], low[v])
-            if low[v] == index[v]:
-                comp = []
-                while True:
-                    w = stack.pop()
-                    on.discard(w)
-                    comp.append(w)
-                    if w == v:
-                        break
-                out.append(comp)
-    return out
 
 
 def _cycle_in(component, edges) -> list[Signal]:
@@ -270,13 +234,19 @@ def gauss_seidel_order(topology: Topology) -> list[int]:
         depends = any(c.target.variable in _feedthrough(dst, o.name) for o in dst.outputs)
         if depends and c.source.instance != c.target.instance:
             after[index[c.target.instance]].add(index[c.source.instance])
-    order, done = [], set()
-    while len(order) < len(names):
-        ready = [i for i in range(len(names)) if i not in done and after[i] <= done]
-        pick = ready[0] if ready else min(i for i in range(len(names)) if i not in done)
-        order.append(pick)
-        done.add(pick)
-    return order
+    return topological_order(len(names), after)
+
+
+def units_agree(u1: str | None, u2: str | None) -> bool:
+    """Same unit, or both parse to the same dimension and factor; a missing
+    unit on either side is not a conflict."""
+    if not u1 or not u2 or u1 == u2:
+        return True
+    try:
+        d1, d2 = unitlib.parse(u1), unitlib.parse(u2)
+    except unitlib.UnitError:
+        return False
+    return d1.same_kind(d2) and abs(d1.factor - d2.factor) <= 1e-12 * abs(d1.factor)
 
 
 def slot_vector(plan: Plan) -> np.ndarray:
