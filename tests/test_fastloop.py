@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from fmutools import Instance
-from tracdyn.master import fastloop
+from tracdyn.master import fastlib, fastloop
 from tracdyn.master.fastloop import FastLoop, FastLoopUnavailable, SlaveSpec
 
 H = 1e-3
@@ -509,7 +509,7 @@ def test_spec_validation():
 
 def test_build_cache_and_failure(tmp_path, monkeypatch):
     monkeypatch.setenv("TRACDYN_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(fastloop, "_lib", None)
+    monkeypatch.setattr(fastlib, "_lib", None)
     path = fastloop.library_path()
     lib = fastloop.load_library()
     assert path.exists() and path.parent == tmp_path / "cache"
@@ -519,7 +519,7 @@ def test_build_cache_and_failure(tmp_path, monkeypatch):
     cc = os.environ.get("CC", "cc")
     monkeypatch.setenv("CC", f"{cc} -include /nonexistent/header.h")
     assert fastloop.library_path() != path           # the command is part of the name
-    monkeypatch.setattr(fastloop, "_lib", None)
+    monkeypatch.setattr(fastlib, "_lib", None)
     with pytest.raises(FastLoopUnavailable, match="nonexistent/header.h") as e:
         fastloop.load_library()
     assert "failed" in str(e.value)

@@ -12,11 +12,8 @@ import importlib
 import inspect
 import json
 import os
-import platform
-import shlex
 import shutil
 import subprocess
-import sys
 import tempfile
 import time as _time
 import uuid
@@ -24,12 +21,13 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import __version__
+from . import __version__, toolchain
 from .codegen.c_code import config_h, model_c
 from .codegen.model_description import model_description
 from .codegen.variables import build_table
 from .dsl import Component, Export, ModelError, compile_model
 from .dsl.component import Registry
+from .toolchain import fmu_command as compiler_command
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 RUNTIME_DIR = PACKAGE_DIR / "runtime"
@@ -55,11 +53,10 @@ class BuildResult:
 
 def platform_folder() -> tuple[str, str]:
     """FMI 2.0 binaries folder and shared-library suffix of this machine."""
-    system = platform.system()
-    if sys.maxsize <= 2 ** 32:
-        raise BuildError("platform", "32-bit Python is not supported")
-    return {"Linux": ("linux64", ".so"), "Darwin": ("darwin64", ".dylib"),
-            "Windows": ("win64", ".dll")}[system]
+    try:
+        return toolchain.platform_folder(), toolchain.library_suffix()
+    except toolchain.ToolchainError as exc:
+        raise BuildError("platform", str(exc)) from exc
 
 
 def runtime_files() -> list[Path]:
@@ -68,12 +65,6 @@ def runtime_files() -> list[Path]:
     files = sorted(p for p in RUNTIME_DIR.glob("*") if p.suffix in (".c", ".h"))
     files += sorted((RUNTIME_DIR / "fmi2").glob("*.h"))
     return files
-
-
-def compiler_command() -> list[str]:
-    cc = os.environ.get("CC", "cc")
-    return shlex.split(cc) + ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall",
-                              "-Wno-unused-variable", "-Wno-unused-but-set-variable"]
 
 
 def _component_sources(export: Export) -> list[Path]:

@@ -1,11 +1,11 @@
 /* fastloop.c -- compiled stepping loop of the tracdyn co-simulation master.
  *
- * Portable C99, standard headers only. Built at first use by fastloop.py
- * (cc -O2 -shared -fPIC -std=c99) and loaded with ctypes. It calls the FMI 2.0
- * Co-Simulation functions of FMUs that FMPy has already loaded and
- * instantiated, through the raw function pointers (FMPy's wrappers, which
- * raise on a status worse than fmi2Warning, are bypassed: this file reports
- * the status instead).
+ * Portable C99: the standard headers and the FMI 2.0 headers. Built at first
+ * use by fastloop.py (cc -O2 -shared -fPIC -std=c99 -I tracdyn/runtime/fmi2)
+ * and loaded with ctypes. It calls the FMI 2.0 Co-Simulation functions of
+ * FMUs that FMPy has already loaded and instantiated, through the raw
+ * function pointers (FMPy's wrappers, which raise on a status worse than
+ * fmi2Warning, are bypassed: this file reports the status instead).
  *
  * Data model
  *   signals[]    one double array shared by all slaves. Every connected
@@ -27,35 +27,11 @@
 #include <stdint.h>
 #include <float.h>
 
-/* ------------------------------------------------------------------------- */
-/* FMI 2.0 types and function types (as in fmi2TypesPlatform.h and          */
-/* fmi2FunctionTypes.h)                                                      */
-
-typedef void        *fmi2Component;
-typedef void        *fmi2FMUstate;
-typedef unsigned int fmi2ValueReference;
-typedef double       fmi2Real;
-typedef int          fmi2Integer;
-typedef int          fmi2Boolean;
-typedef enum {
-    fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending
-} fmi2Status;
-
-#define fmi2False 0
-
-typedef fmi2Status fmi2SetRealTYPE(fmi2Component c, const fmi2ValueReference vr[],
-                                   size_t nvr, const fmi2Real value[]);
-typedef fmi2Status fmi2GetRealTYPE(fmi2Component c, const fmi2ValueReference vr[],
-                                   size_t nvr, fmi2Real value[]);
-typedef fmi2Status fmi2DoStepTYPE(fmi2Component c, fmi2Real currentCommunicationPoint,
-                                  fmi2Real communicationStepSize,
-                                  fmi2Boolean noSetFMUStatePriorToCurrentPoint);
-typedef fmi2Status fmi2SetRealInputDerivativesTYPE(fmi2Component c,
-                                                   const fmi2ValueReference vr[],
-                                                   size_t nvr, const fmi2Integer order[],
-                                                   const fmi2Real value[]);
-typedef fmi2Status fmi2GetFMUstateTYPE(fmi2Component c, fmi2FMUstate *FMUstate);
-typedef fmi2Status fmi2SetFMUstateTYPE(fmi2Component c, fmi2FMUstate FMUstate);
+/* FMI 2.0 types and function types, from the standard's headers shipped in
+ * tracdyn/runtime/fmi2 (the include path comes from tracdyn.toolchain). Only
+ * the types: this file calls the functions of other libraries through
+ * pointers and exports none of them. */
+#include "fmi2FunctionTypes.h"
 
 /* ------------------------------------------------------------------------- */
 /* Interface (mirrored by the ctypes Structures in fastloop.py)              */

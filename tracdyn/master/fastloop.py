@@ -1,7 +1,7 @@
 """Compiled fast path of the co-simulation master: a small stepping loop in C
 (``fastloop.c``) over the FMI 2.0 function pointers that FMPy has already
 loaded, compiled with the system C compiler at first use and loaded with
-ctypes.
+ctypes (:mod:`tracdyn.master.fastlib`).
 
 Overview::
 
@@ -28,245 +28,26 @@ fmi2Warning as a :class:`Problem`. A ``FastLoop`` keeps references to the
 not be freed while it is in use (call :meth:`FastLoop.close` first to free
 the saved FMU states, or let ``fmi2FreeInstance`` free them).
 
-Compilation: ``$CC`` (split like a shell command; default ``cc``) with
-``-O2 -shared -fPIC -std=c99`` into ``$TRACDYN_CACHE`` (default
-``~/.cache/tracdyn``), the library named by a hash of the source text and the
-compiler command (an edit rebuilds), built under a temporary name and renamed
-atomically. Any failure raises :class:`FastLoopUnavailable` with the compiler
-output, so that the master can fall back to its pure-Python path.
+Compilation and loading: see :mod:`tracdyn.master.fastlib` (any failure
+raises :class:`FastLoopUnavailable`, so that the master can fall back to its
+pure-Python path).
 """
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import json
-import os
-import platform
-import shlex
-import subprocess
-import sys
-import tempfile
-import threading
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
+from .fastlib import (ABI_VERSION, ALGORITHMS, FUNCTIONS, GAUSS_SEIDEL, JACOBI, KINDS,
+                      RECORD_INITIAL, REFRESH, STATUS, CEvalArgs, CProblem, CRunArgs, CSlave,
+                      CSystem, FastLoopUnavailable, compiler_command, library_path, load_library)
+
 __all__ = [
     "FastLoop", "SlaveSpec", "Problem", "RunResult", "FastLoopUnavailable",
-    "JACOBI", "GAUSS_SEIDEL", "load_library", "library_path", "compiler_command",
+    "JACOBI", "GAUSS_SEIDEL", "ABI_VERSION", "load_library", "library_path", "compiler_command",
 ]
-
-SOURCE = Path(__file__).with_name("fastloop.c")
-FLAGS = ["-O2", "-shared", "-fPIC", "-std=c99"]
-ABI_VERSION = 2
-
-JACOBI = 0
-GAUSS_SEIDEL = 1
-_ALGORITHMS = {"jacobi": JACOBI, "gauss_seidel": GAUSS_SEIDEL, "gauss-seidel": GAUSS_SEIDEL,
-               "gaussseidel": GAUSS_SEIDEL, "gs": GAUSS_SEIDEL,
-               JACOBI: JACOBI, GAUSS_SEIDEL: GAUSS_SEIDEL}
-
-_REFRESH = 1
-_RECORD_INITIAL = 2
-
-_KINDS = {0: None, 1: "status", 2: "output", 3: "record", 4: "buffer_full",
-          5: "unsupported", 6: "argument"}
-_FUNCTIONS = {0: None, 1: "fmi2SetReal", 2: "fmi2GetReal", 3: "fmi2DoStep",
-              4: "fmi2SetRealInputDerivatives", 5: "fmi2GetFMUstate", 6: "fmi2SetFMUstate"}
-_STATUS = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error",
-           4: "fmi2Fatal", 5: "fmi2Pending"}
-
-
-class FastLoopUnavailable(RuntimeError):
-    """The compiled loop cannot be used (no compiler, compile error, load
-    error, ABI mismatch); the message holds the command and compiler output."""
-
-
-# --------------------------------------------------------------------------
-# Building and loading the library
-
-def compiler_command() -> list[str]:
-    """The compile command without output and source: ``$CC`` (default
-    ``cc``, split like a shell command) followed by the fixed flags."""
-    cc = shlex.split(os.environ.get("CC", "").strip() or "cc")
-    return cc + FLAGS
-
-
-def _cache_dir() -> Path:
-    env = os.environ.get("TRACDYN_CACHE")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "tracdyn"
-
-
-def _suffix() -> str:
-    if sys.platform.startswith("win") or sys.platform == "cygwin":
-        return ".dll"
-    if sys.platform == "darwin":
-        return ".dylib"
-    return ".so"
-
-
-def library_path() -> Path:
-    """Where the library for the current source and compiler command lives
-    (whether or not it has been built yet)."""
-    src = SOURCE.read_bytes()
-    key = hashlib.sha256(src + b"\0" + json.dumps(compiler_command()).encode()
-                         + b"\0" + f"{sys.platform} {platform.machine()}".encode()
-                         ).hexdigest()[:16]
-    return _cache_dir() / f"fastloop-{key}{_suffix()}"
-
-
-class _Slave(ctypes.Structure):
-    _fields_ = [
-        ("component", ctypes.c_void_p),
-        ("set_real", ctypes.c_void_p),
-        ("get_real", ctypes.c_void_p),
-        ("do_step", ctypes.c_void_p),
-        ("set_real_input_derivatives", ctypes.c_void_p),
-        ("get_fmu_state", ctypes.c_void_p),
-        ("set_fmu_state", ctypes.c_void_p),
-        ("interpolate", ctypes.c_int64),
-        ("n_in", ctypes.c_size_t),
-        ("in_vr", ctypes.c_void_p),
-        ("in_slot", ctypes.c_void_p),
-        ("n_out", ctypes.c_size_t),
-        ("out_vr", ctypes.c_void_p),
-        ("out_slot", ctypes.c_void_p),
-        ("n_rec", ctypes.c_size_t),
-        ("rec_vr", ctypes.c_void_p),
-        ("state", ctypes.c_void_p),
-    ]
-
-
-class _System(ctypes.Structure):
-    _fields_ = [
-        ("n_slaves", ctypes.c_size_t),
-        ("slaves", ctypes.c_void_p),
-        ("order", ctypes.c_void_p),
-        ("signals", ctypes.c_void_p),
-        ("n_signals", ctypes.c_size_t),
-        ("scratch", ctypes.c_void_p),
-        ("ones", ctypes.c_void_p),
-        ("rec_width", ctypes.c_size_t),
-    ]
-
-
-class _Problem(ctypes.Structure):
-    _fields_ = [
-        ("kind", ctypes.c_int64),
-        ("slave", ctypes.c_int64),
-        ("function", ctypes.c_int64),
-        ("status", ctypes.c_int64),
-        ("entry", ctypes.c_int64),
-        ("step", ctypes.c_int64),
-        ("time", ctypes.c_double),
-        ("value", ctypes.c_double),
-    ]
-
-
-class _RunArgs(ctypes.Structure):
-    _fields_ = [
-        ("algorithm", ctypes.c_int64),
-        ("t0", ctypes.c_double),
-        ("h", ctypes.c_double),
-        ("k0", ctypes.c_int64),
-        ("n_steps", ctypes.c_int64),
-        ("n_ext", ctypes.c_int64),
-        ("ext_slot", ctypes.c_void_p),
-        ("ext_values", ctypes.c_void_p),
-        ("decimation", ctypes.c_int64),
-        ("rec", ctypes.c_void_p),
-        ("rec_capacity", ctypes.c_int64),
-        ("rec_rows", ctypes.c_int64),
-        ("max_abs", ctypes.c_double),
-        ("flags", ctypes.c_int64),
-        ("steps_done", ctypes.c_int64),
-    ]
-
-
-class _EvalArgs(ctypes.Structure):
-    _fields_ = [
-        ("t", ctypes.c_double),
-        ("h", ctypes.c_double),
-        ("u0", ctypes.c_void_p),
-        ("u1", ctypes.c_void_p),
-        ("y", ctypes.c_void_p),
-        ("max_abs", ctypes.c_double),
-        ("step", ctypes.c_int64),
-    ]
-
-
-_STRUCTS = (_Slave, _System, _Problem, _RunArgs, _EvalArgs)
-_SIZEOF = ("tdm_sizeof_slave", "tdm_sizeof_system", "tdm_sizeof_problem",
-           "tdm_sizeof_run_args", "tdm_sizeof_eval_args")
-
-_lock = threading.Lock()
-_lib: ctypes.CDLL | None = None
-
-
-def _compile(target: Path) -> None:
-    cmd = compiler_command()
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise FastLoopUnavailable(f"cannot create the cache folder {target.parent}: {e}") from e
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}-", suffix=".tmp" + _suffix(),
-                               dir=str(target.parent))
-    os.close(fd)
-    full = cmd + ["-o", tmp, str(SOURCE)]
-    try:
-        try:
-            proc = subprocess.run(full, capture_output=True, text=True, timeout=300)
-        except (OSError, subprocess.SubprocessError) as e:
-            raise FastLoopUnavailable(
-                f"cannot run the C compiler ({' '.join(full)}): {e}") from e
-        if proc.returncode != 0:
-            raise FastLoopUnavailable(
-                f"compiling {SOURCE.name} failed (exit code {proc.returncode}):\n"
-                f"$ {' '.join(shlex.quote(a) for a in full)}\n{proc.stdout}{proc.stderr}")
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
-def load_library() -> ctypes.CDLL:
-    """Compile (when not cached) and load the library; raises
-    FastLoopUnavailable on any failure. The result is cached per process."""
-    global _lib
-    with _lock:
-        if _lib is not None:
-            return _lib
-        path = library_path()
-        if not path.exists():
-            _compile(path)
-        try:
-            lib = ctypes.CDLL(str(path))
-        except OSError as e:
-            raise FastLoopUnavailable(f"cannot load {path}: {e}") from e
-        try:
-            for name in ("tdm_abi_version",) + _SIZEOF:
-                getattr(lib, name).restype = ctypes.c_int64
-                getattr(lib, name).argtypes = []
-            version = lib.tdm_abi_version()
-            sizes = tuple(getattr(lib, name)() for name in _SIZEOF)
-        except AttributeError as e:
-            raise FastLoopUnavailable(f"{path}: not a fastloop library ({e})") from e
-        expect = tuple(ctypes.sizeof(t) for t in _STRUCTS)
-        if version != ABI_VERSION or sizes != expect:
-            raise FastLoopUnavailable(
-                f"{path}: ABI mismatch (version {version}, struct sizes {sizes}; "
-                f"expected version {ABI_VERSION}, sizes {expect})")
-        vp = ctypes.c_void_p
-        for name in ("tdm_run", "tdm_eval_step"):
-            getattr(lib, name).restype = ctypes.c_int64
-            getattr(lib, name).argtypes = [vp, vp, vp]
-        for name in ("tdm_save_states", "tdm_restore_states"):
-            getattr(lib, name).restype = ctypes.c_int64
-            getattr(lib, name).argtypes = [vp, vp]
-        _lib = lib
-        return lib
 
 
 # --------------------------------------------------------------------------
@@ -422,7 +203,7 @@ class FastLoop:
         self._keep: list[Any] = []
         self.names = [s.name or f"slave{i}" for i, s in enumerate(self.specs)]
 
-        self._slaves = (_Slave * max(n, 1))()
+        self._slaves = (CSlave * max(n, 1))()
         self._states = (ctypes.c_void_p * max(n, 1))()
         self._free = []
         written: dict[int, str] = {}
@@ -516,14 +297,14 @@ class FastLoop:
         self.default_order = self._order.copy()
         self._scratch = np.zeros(max_io, dtype=np.float64)
         self._ones = np.ones(max_in, dtype=np.int32)
-        self._sys = _System(n_slaves=n, slaves=ctypes.addressof(self._slaves),
+        self._sys = CSystem(n_slaves=n, slaves=ctypes.addressof(self._slaves),
                             order=self._order.ctypes.data,
                             signals=self._signal_storage.ctypes.data,
                             n_signals=self.n_signals, scratch=self._scratch.ctypes.data,
                             ones=self._ones.ctypes.data, rec_width=self.rec_width)
-        self._problem = _Problem()
-        self._run_args = _RunArgs()
-        self._eval_args = _EvalArgs()
+        self._problem = CProblem()
+        self._run_args = CRunArgs()
+        self._eval_args = CEvalArgs()
         self._p_sys = ctypes.addressof(self._sys)
         self._p_problem = ctypes.addressof(self._problem)
         self._p_run_args = ctypes.addressof(self._run_args)
@@ -587,7 +368,7 @@ class FastLoop:
 
     def _take_problem(self, capacity=None, timed=True) -> Problem | None:
         p = self._problem
-        kind = _KINDS.get(int(p.kind), f"unknown({int(p.kind)})")
+        kind = KINDS.get(int(p.kind), f"unknown({int(p.kind)})")
         if kind is None:
             return None
         slave = int(p.slave) if p.slave >= 0 else None
@@ -604,9 +385,9 @@ class FastLoop:
         status = int(p.status) if kind == "status" else None
         return Problem(kind=kind, slave=slave,
                        slave_name=self.names[slave] if slave is not None else None,
-                       function=_FUNCTIONS.get(int(p.function)),
+                       function=FUNCTIONS.get(int(p.function)),
                        status=status,
-                       status_name=_STATUS.get(status, str(status)) if status is not None else None,
+                       status_name=STATUS.get(status, str(status)) if status is not None else None,
                        entry=entry, variable=variable, vr=vr,
                        value=float(p.value) if kind in ("output", "record") else None,
                        time=float(p.time) if timed else None,
@@ -660,9 +441,9 @@ class FastLoop:
         """
         if self._closed:
             raise RuntimeError("FastLoop is closed")
-        alg = _ALGORITHMS.get(algorithm)
+        alg = ALGORITHMS.get(algorithm)
         if alg is None:
-            alg = _ALGORITHMS.get(algorithm.lower() if isinstance(algorithm, str) else None)
+            alg = ALGORITHMS.get(algorithm.lower() if isinstance(algorithm, str) else None)
             if alg is None:
                 raise ValueError(f"unknown algorithm {algorithm!r} (jacobi or gauss_seidel)")
         if order is not None:
@@ -715,7 +496,7 @@ class FastLoop:
         a.rec_capacity = capacity
         a.rec_rows = out_row
         a.max_abs = max_abs
-        a.flags = (_REFRESH if refresh else 0) | (_RECORD_INITIAL if record_initial else 0)
+        a.flags = (REFRESH if refresh else 0) | (RECORD_INITIAL if record_initial else 0)
         kind = self._lib.tdm_run(self._p_sys, self._p_run_args, self._p_problem)
         return RunResult(out[out_row:a.rec_rows], a.steps_done,
                          self._take_problem(capacity) if kind else None)
@@ -728,7 +509,7 @@ class FastLoop:
         a.algorithm, a.t0, a.h, a.k0, a.n_steps, a.n_ext = GAUSS_SEIDEL, t, 1.0, 0, 0, 0
         a.ext_slot = a.ext_values = a.rec = self._p_empty
         a.decimation, a.rec_capacity, a.rec_rows = 1, 0, 0
-        a.max_abs, a.flags = max_abs, _REFRESH
+        a.max_abs, a.flags = max_abs, REFRESH
         self._lib.tdm_run(self._p_sys, self._p_run_args, self._p_problem)
         return self._take_problem()
 
@@ -745,7 +526,7 @@ class FastLoop:
         a.algorithm, a.t0, a.h, a.k0, a.n_steps, a.n_ext = GAUSS_SEIDEL, t, 1.0, 0, 0, 0
         a.ext_slot = a.ext_values = self._p_empty
         a.rec, a.decimation, a.rec_capacity, a.rec_rows = self._address(row), 1, 1, 0
-        a.max_abs, a.flags = max_abs, _RECORD_INITIAL
+        a.max_abs, a.flags = max_abs, RECORD_INITIAL
         kind = self._lib.tdm_run(self._p_sys, self._p_run_args, self._p_problem)
         return self._take_problem(1) if kind else None
 
@@ -757,6 +538,11 @@ class FastLoop:
         self._check_open()
         self._lib.tdm_save_states(self._p_sys, self._p_problem)
         return self._take_problem(timed=False)
+
+    def saved_state(self, k: int) -> ctypes.c_void_p:
+        """The FMU state of slave k saved by save_states(), as FMPy's
+        ``setFMUstate`` takes it (for a rollback of one slave from Python)."""
+        return ctypes.c_void_p(self._states[k])
 
     def restore_states(self) -> Problem | None:
         """Restore every slave's saved FMU state (fmi2SetFMUstate). Returns
