@@ -43,28 +43,15 @@ import scipy.linalg
 
 from .errors import SimulationError
 from .slave import DISCARD
+from .stepping import Limits, StepDiscarded, TimeGrid, discarded, problem_error
 
-
-class StepDiscarded(Exception):
-    """An FMU returned fmi2Discard: it did not finish the step."""
-
-    def __init__(self, instance: str, time: float, terminated: bool, message: str):
-        super().__init__(message)
-        self.instance = instance
-        self.time = time
-        self.terminated = terminated
+__all__ = ["Jacobi", "GaussSeidel", "Implicit", "StepControl", "PythonStepper", "StepDiscarded"]
 
 
 def _step_slave(run, k, t, h):
     slave = run.slaves[k]
     if slave.do_step(t, h) == DISCARD:
-        terminated = slave.terminated()
-        last = slave.last_successful_time()
-        what = "asked to terminate" if terminated else "discarded the step"
-        raise StepDiscarded(slave.name, t, terminated,
-                            f"{slave.name} {what} at t = {t:.9g}"
-                            + (f" (last successful time {last:.9g})" if last is not None else "")
-                            + slave._last_message())
+        raise discarded(slave, t)
 
 
 class Jacobi:
@@ -162,8 +149,7 @@ class Implicit:
 
     def _restore(self, k, states):
         if self.loop is not None:
-            from .fastpath import state_handle
-            self.run.slaves[k].set_state(state_handle(self.loop, k))
+            self.run.slaves[k].set_state(self.loop.saved_state(k))
         else:
             self.run.slaves[k].set_state(states[k])
 
@@ -177,8 +163,7 @@ class Implicit:
             y, problem = self.loop.eval_step(t, h, u1 if self.interpolation == "hold" else u0, u1)
             self.evaluations += 1
             if problem is not None:
-                from .fastpath import problem_error
-                raise problem_error(problem, run)
+                raise problem_error(problem, run.slaves)
             return y
         y = np.empty(self.n_out)
         for k in (range(len(run.slaves)) if ks is None else ks):
@@ -281,8 +266,7 @@ class Implicit:
             states = []
             problem = self.loop.save_states()
             if problem is not None:
-                from .fastpath import problem_error
-                raise problem_error(problem, run)
+                raise problem_error(problem, run.slaves)
         else:
             states = [s.get_state() for s in run.slaves]
         try:
@@ -407,3 +391,40 @@ class StepControl:
         for slave, state in zip(self.run.slaves, states):
             slave.set_state(state)
         self.run.signals[:] = signals
+
+
+class PythonStepper:
+    """The Python back end of a run: one communication step per ``advance``
+    with any algorithm, step-size control included, then the recorded row
+    and the checks of ``limits``. ``t`` and ``n`` (steps done) move on as soon
+    as the step is taken, so a check that stops the run reports its time."""
+
+    def __init__(self, run, algorithm, control: StepControl | None, grid: TimeGrid,
+                 limits: Limits, recorder, bar):
+        self.run, self.algorithm, self.control = run, algorithm, control
+        self.grid, self.limits = grid, limits
+        self.recorder, self.bar = recorder, bar
+        self.t, self.n = grid.start, 0
+        self.h = grid.h               # the next step size (step-size control changes it)
+
+    def advance(self):
+        run, grid = self.run, self.grid
+        t = self.t
+        run.set_external(t)
+        if self.control is not None:
+            h_taken, self.h = self.control.step(t, min(self.h, grid.stop - t))
+            self.t = t + h_taken
+        elif self.n < grid.n_full:
+            self.algorithm.step(t, grid.h)
+            self.t = grid.time(self.n + 1)
+        else:                                                  # a last, shorter step
+            self.algorithm.step(t, grid.stop - t)
+            self.t = grid.stop
+        self.n += 1
+        t = self.t
+        row = run.read_row()
+        self.limits.check(t, run.signals[:run.plan.n_slots], row)
+        self.recorder.add(t, row, force=grid.reached(t))
+        bar = self.bar
+        if bar is not None:
+            bar.update(min(bar.total - bar.n, t - grid.start - bar.n))

@@ -14,13 +14,18 @@ import warnings
 
 import numpy as np
 
-from .algorithms import GaussSeidel, Implicit, Jacobi, StepControl, StepDiscarded
-from .errors import Diverged, SimulationError, TopologyError
+from typing import TYPE_CHECKING
+
+from .algorithms import GaussSeidel, Implicit, Jacobi, PythonStepper, StepControl
+from .errors import TopologyError
 from .fastpath import FastStepper, make_loop
-from .plan import Plan
 from .results import Recorder, write_csv, write_parquet
 from .slave import Slave
-from .topology import Signal, Topology
+from .stepping import STOPS, Limits, TimeGrid, stop_reason
+
+if TYPE_CHECKING:                   # topology.py imports this module
+    from .plan import Plan
+    from .topology import Signal, Topology
 
 
 class Runner:
@@ -166,8 +171,7 @@ class Runner:
 
 def _resolve_outputs(topology: Topology, outputs) -> list[Signal]:
     if outputs is None:
-        return [Signal(name, v.name) for name, inst in topology.instances.items()
-                for v in inst.info.outputs]
+        return [inst[v.name] for inst in topology.instances.values() for v in inst.info.outputs]
     resolved = []
     for item in outputs:
         sig = topology._signal(item)
@@ -215,68 +219,44 @@ def simulate(topology: Topology, stop_time: float, outputs=None, *, step_size=No
         if sig not in outputs:
             outputs.append(sig)
     columns = [str(s) for s in outputs]
+    limits = Limits(plan.slot_names, columns, max_abs,
+                    [(name, columns.index(str(topology._signal(name))), low, high)
+                     for name, (low, high) in bounds.items()])
+    grid = TimeGrid(start, h, stop_time)
     recorder = Recorder(columns, decimation)
     run = Runner(topology, plan, outputs, logging_on)
     status, message = "completed", ""
     stats = {"algorithm": plan.algorithm, "step_size": h, "steps": 0, "rejected": 0}
-    t = start
-    bar = algo = control = loop = None
+    bar = algo = control = loop = stepper = None
     wall0 = _time.perf_counter()
     try:
         run.initialize(start, stop_time, topology.fmu_tolerance)
-        recorder.add(t, run.read_row(), force=True)
-        _check(run, columns, bounds, max_abs, t)
+        recorder.add(start, run.read_row(), force=True)
+        limits.check(start, run.signals[:plan.n_slots], run.row)
         loop = make_loop(run, plan, fast)
         if loop is not None:
-            run.use_loop(loop)                    # one signal vector for both paths
+            run.use_loop(loop)                    # one signal vector for both back ends
         algo = make_algorithm(run, plan.algorithm, dict(implicit or {}), loop)
         control = StepControl(run, algo, topology.tolerance) if topology.tolerance else None
-        stepper = None
+        bar = _progress(progress, stop_time - start)
         if loop is not None and control is None and not bounds and \
                 plan.algorithm in ("jacobi", "gauss_seidel"):
-            stepper = FastStepper(run, loop, plan.algorithm, decimation, max_abs)
-        bar = _progress(progress, stop_time - start)
-        n = 0
-        eps = 1e-12 * max(1.0, abs(stop_time))
-        n_full = int(np.floor((stop_time - start) / h + 1e-9))    # steps start + k h, k <= n_full
-        while t < stop_time - eps:
-            if stepper is not None:
-                t, n = stepper.advance(start, n, h, stop_time, recorder, bar)
-                stats["steps"] = n
-                continue
-            run.set_external(t)
-            if control is not None:
-                h_taken, h = control.step(t, min(h, stop_time - t))
-                t += h_taken
-            elif n < n_full:
-                algo.step(t, h)
-                n += 1
-                t = start + n * h
-            else:                                                  # a last, shorter step
-                algo.step(t, stop_time - t)
-                n += 1
-                t = stop_time
-            stats["steps"] += 1
-            row = run.read_row()
-            _check(run, columns, bounds, max_abs, t)
-            recorder.add(t, row, force=t >= stop_time - eps)
-            if bar is not None:
-                bar.update(min(bar.total - bar.n, t - start - bar.n))
-    except KeyboardInterrupt:
-        status, message = "interrupted", f"interrupted by the user at t = {t:.9g} s"
-    except Diverged as exc:
-        status, message = "diverged", str(exc)
-    except StepDiscarded as exc:
-        status = "terminated" if exc.terminated else "error"
-        message = str(exc)
-    except SimulationError as exc:
-        status, message = "error", str(exc)
+            stepper = FastStepper(run, loop, plan.algorithm, grid, decimation, max_abs,
+                                  recorder, bar)
+        else:
+            stepper = PythonStepper(run, algo, control, grid, limits, recorder, bar)
+        while not grid.reached(stepper.t):
+            stepper.advance()
+    except STOPS as exc:
+        status, message = stop_reason(exc, start if stepper is None else stepper.t)
     finally:
         if bar is not None:
             bar.close()
         if loop is not None:
             loop.close()
         run.close()
+    t = start if stepper is None else stepper.t
+    stats["steps"] = 0 if stepper is None else stepper.n
     if control is not None:
         stats["rejected"] = control.rejected
     if isinstance(algo, Implicit):
@@ -290,28 +270,6 @@ def simulate(topology: Topology, stop_time: float, outputs=None, *, step_size=No
     if status != "completed":
         warnings.warn(f"simulation stopped ({status}): {message}", RuntimeWarning, stacklevel=2)
     return df
-
-
-def _check(run: Runner, columns, bounds, max_abs, t):
-    row, sig = run.row, run.signals[:run.plan.n_slots]
-    if not bounds:
-        if max_abs:
-            if (row.size == 0 or np.abs(row).max() <= max_abs) and \
-                    (sig.size == 0 or np.abs(sig).max() <= max_abs):
-                return                 # NaN fails every comparison, so it falls through
-        elif np.isfinite(row).all() and np.isfinite(sig).all():
-            return
-    values = np.concatenate([sig, row])
-    names = run.plan.slot_names + columns
-    for name, v in zip(names, values):
-        if not np.isfinite(v):
-            raise Diverged(f"{name} = {v} at t = {t:.9g} s")
-        if max_abs and abs(v) > max_abs:
-            raise Diverged(f"|{name}| = {abs(v):.6g} exceeds max_abs = {max_abs:g} at t = {t:.9g} s")
-    for name, (lo, hi) in bounds.items():
-        v = row[columns.index(str(run.topology._signal(name)))]
-        if not lo <= v <= hi:
-            raise Diverged(f"{name} = {v:.6g} left its bounds [{lo:g}, {hi:g}] at t = {t:.9g} s")
 
 
 def _progress(progress, total):
