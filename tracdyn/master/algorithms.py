@@ -43,9 +43,10 @@ import scipy.linalg
 
 from .errors import SimulationError
 from .slave import DISCARD
-from .stepping import Limits, StepDiscarded, TimeGrid, discarded, problem_error
+from .stepping import Limits, StepDiscarded, TimeGrid, discarded
 
-__all__ = ["Jacobi", "GaussSeidel", "Implicit", "StepControl", "PythonStepper", "StepDiscarded"]
+__all__ = ["Jacobi", "GaussSeidel", "Candidates", "Implicit", "StepControl", "PythonStepper",
+           "StepDiscarded"]
 
 
 def _step_slave(run, k, t, h):
@@ -87,6 +88,63 @@ class GaussSeidel:
             run.collect_outputs(k)
 
 
+class Candidates:
+    """Candidate steps of the implicit algorithm, in Python: every FMU's state
+    saved at t (fmi2GetFMUstate), restored before each re-run of the step.
+
+    The global input vector u holds the Real inputs of all instances in
+    instance order (``in_index[k]``: the entries of instance k), the output
+    vector y their Real outputs (``out_index[k]``)."""
+
+    def __init__(self, run):
+        self.run = run
+        self.in_index, self.out_index = [], []
+        n_in = n_out = 0
+        for ip in run.plan.instances:
+            self.in_index.append(np.arange(n_in, n_in + len(ip.in_vr)))
+            self.out_index.append(np.arange(n_out, n_out + len(ip.out_vr)))
+            n_in += len(ip.in_vr)
+            n_out += len(ip.out_vr)
+        self.n_in, self.n_out = n_in, n_out
+        self.can_interpolate = [s.info.capabilities["interpolate_inputs"] for s in run.slaves]
+        self.states = []
+
+    def save(self):
+        """Save every FMU's state (the start of the step)."""
+        self.states = [s.get_state() for s in self.run.slaves]
+
+    def restore(self, k: int):
+        """Roll FMU k back to the saved state."""
+        self.run.slaves[k].set_state(self.states[k])
+
+    def free(self):
+        for slave, state in zip(self.run.slaves, self.states):
+            slave.free_state(state)
+        self.states = []
+
+    def evaluate(self, t, h, u0, u1, hold=False, ks=None):
+        """Restore every FMU in ``ks`` (default all) and take the step from t
+        to t + h [s] with inputs moving from u0 to u1 (FMUs that can
+        interpolate; held at u1 with ``hold`` and for the others); returns
+        the concatenated outputs at t + h."""
+        run = self.run
+        y = np.empty(self.n_out)
+        for k in (range(len(run.slaves)) if ks is None else ks):
+            slave, ip = run.slaves[k], run.plan.instances[k]
+            self.restore(k)
+            idx = self.in_index[k]
+            if len(idx):
+                if self.can_interpolate[k] and not hold:
+                    slave.set_real(ip.in_vr, u0[idx])
+                    slave.set_input_derivatives(ip.in_vr, (u1[idx] - u0[idx]) / h)
+                else:
+                    slave.set_real(ip.in_vr, u1[idx])
+            _step_slave(run, k, t, h)
+            if len(ip.out_vr):
+                y[self.out_index[k]] = slave.get_real(ip.out_vr)
+        return y
+
+
 class Implicit:
     """See the module docstring. ``jacobian``: "auto" (directional
     derivatives where the FMU provides them and exposes its states, finite
@@ -95,13 +153,14 @@ class Implicit:
     name = "implicit"
 
     def __init__(self, run, interpolation="linear", jacobian="auto", rtol=1e-9, atol=1e-12,
-                 max_iterations=20, refresh=1000, loop=None):
+                 max_iterations=20, refresh=1000, candidates: Candidates | None = None):
         if interpolation not in ("linear", "hold"):
             raise ValueError("interpolation must be 'linear' or 'hold'")
         if jacobian not in ("auto", "directional", "fd"):
             raise ValueError("jacobian must be 'auto', 'directional' or 'fd'")
         self.run = run
-        self.loop = loop            # compiled loop for the candidate steps (None: Python)
+        # the back end of the candidate steps (fastpath.CompiledCandidates: the compiled loop)
+        self.candidates = candidates or Candidates(run)
         self.order = 2 if interpolation == "linear" else 1
         self.interpolation = interpolation
         self.jacobian_mode = jacobian
@@ -109,15 +168,8 @@ class Implicit:
         self.max_iterations = max_iterations
         self.refresh = refresh
         plan = run.plan
-        # global input vector: all Real inputs of all instances, in instance order
-        self.in_index, self.out_index = [], []
-        n_in = n_out = 0
-        for ip in plan.instances:
-            self.in_index.append(np.arange(n_in, n_in + len(ip.in_vr)))
-            self.out_index.append(np.arange(n_out, n_out + len(ip.out_vr)))
-            n_in += len(ip.in_vr)
-            n_out += len(ip.out_vr)
-        self.n_in, self.n_out = n_in, n_out
+        self.in_index, self.out_index = self.candidates.in_index, self.candidates.out_index
+        self.n_in, self.n_out = n_in, n_out = self.candidates.n_in, self.candidates.n_out
         in_slot = np.array([s for ip in plan.instances for s in ip.in_slot], dtype=int)
         out_slot = np.array([s for ip in plan.instances for s in ip.out_slot], dtype=int)
         self.in_slot = in_slot
@@ -147,38 +199,8 @@ class Implicit:
     def _inputs_now(self):
         return self.run.signals[self.in_slot].copy()
 
-    def _restore(self, k, states):
-        if self.loop is not None:
-            self.run.slaves[k].set_state(self.loop.saved_state(k))
-        else:
-            self.run.slaves[k].set_state(states[k])
-
-    def _evaluate(self, t, h, states, u0, u1, ks=None):
-        """Restore every FMU in ``ks`` and take the step with inputs moving
-        from u0 to u1; returns the concatenated outputs at t+h."""
-        run = self.run
-        if self.loop is not None and ks is None:
-            # the compiled loop interpolates from u0 to u1 for every FMU that can; holding the
-            # inputs at their t+h values is the same call with u0 = u1
-            y, problem = self.loop.eval_step(t, h, u1 if self.interpolation == "hold" else u0, u1)
-            self.evaluations += 1
-            if problem is not None:
-                raise problem_error(problem, run.slaves)
-            return y
-        y = np.empty(self.n_out)
-        for k in (range(len(run.slaves)) if ks is None else ks):
-            slave, ip = run.slaves[k], run.plan.instances[k]
-            self._restore(k, states)
-            idx = self.in_index[k]
-            if len(idx):
-                if self.interp[k]:
-                    slave.set_real(ip.in_vr, u0[idx])
-                    slave.set_input_derivatives(ip.in_vr, (u1[idx] - u0[idx]) / h)
-                else:
-                    slave.set_real(ip.in_vr, u1[idx])
-            _step_slave(run, k, t, h)
-            if len(ip.out_vr):
-                y[self.out_index[k]] = slave.get_real(ip.out_vr)
+    def _evaluate(self, t, h, u0, u1, ks=None):
+        y = self.candidates.evaluate(t, h, u0, u1, hold=self.interpolation == "hold", ks=ks)
         self.evaluations += 1
         return y
 
@@ -187,7 +209,7 @@ class Implicit:
         u[self.ext_j] = u_external[self.ext_j]
         return u
 
-    def _sensitivity(self, t, h, states, u0, u1, y):
+    def _sensitivity(self, t, h, u0, u1, y):
         """d y(t+h) / d u(t+h), block diagonal over the FMUs."""
         run = self.run
         D = np.zeros((self.n_out, self.n_in))
@@ -197,17 +219,17 @@ class Implicit:
                 continue
             block = None
             if self.jacobian_mode in ("auto", "directional"):
-                block = self._directional_block(k, h, states)
+                block = self._directional_block(k, h)
                 if block is None and self.jacobian_mode == "directional":
                     raise SimulationError(f"{slave.name}: jacobian='directional' needs "
                                           f"providesDirectionalDerivative and the states in "
                                           f"ModelStructure/Derivatives", instance=slave.name)
             if block is None:
-                block = self._fd_block(k, t, h, states, u0, u1, y)
+                block = self._fd_block(k, t, h, u0, u1, y)
             D[np.ix_(oi, ii)] = block
         return D
 
-    def _directional_block(self, k, h, states):
+    def _directional_block(self, k, h):
         slave, ip = self.run.slaves[k], self.run.plan.instances[k]
         info = slave.info
         if not info.capabilities["directional_derivatives"]:
@@ -217,7 +239,7 @@ class Implicit:
             return None
         x_vr = [d.derivative.valueReference for d in ders]
         f_vr = [d.valueReference for d in ders]
-        self._restore(k, states)
+        self.candidates.restore(k)
         nx, nu = len(x_vr), len(ip.in_vr)
         unknowns = f_vr + list(ip.out_vr)
         cols_x = [slave.directional_derivative(unknowns, [vr], [1.0]) for vr in x_vr]
@@ -243,14 +265,14 @@ class Implicit:
             dx = scipy.linalg.expm(M * h)[:nx, nx:]
         return C @ dx + Dm
 
-    def _fd_block(self, k, t, h, states, u0, u1, y):
+    def _fd_block(self, k, t, h, u0, u1, y):
         ii, oi = self.in_index[k], self.out_index[k]
         block = np.zeros((len(oi), len(ii)))
         for col, j in enumerate(ii):
             delta = 1e-7 * max(abs(u1[j]), abs(u0[j]), 1e-3)
             up = u1.copy()
             up[j] += delta
-            yp = self._evaluate(t, h, states, u0, up, ks=[k])
+            yp = self._evaluate(t, h, u0, up, ks=[k])
             block[:, col] = (yp[oi] - y[oi]) / delta
         return block
 
@@ -262,13 +284,7 @@ class Implicit:
         # them); they are not iterated (no derivatives), like events between steps
         for k in self.other_order:
             run.apply_other_inputs(k)
-        if self.loop is not None:
-            states = []
-            problem = self.loop.save_states()
-            if problem is not None:
-                raise problem_error(problem, run.slaves)
-        else:
-            states = [s.get_state() for s in run.slaves]
+        self.candidates.save()
         try:
             u0 = self._inputs_now()
             u_ext = np.zeros(self.n_in)
@@ -284,7 +300,7 @@ class Implicit:
                 self._J = None
             previous = np.inf
             for iteration in range(1, self.max_iterations + 1):
-                y = self._evaluate(t, h, states, u0, u1)
+                y = self._evaluate(t, h, u0, u1)
                 r = u1 - self._target(y, u_ext)
                 scale = self.atol + self.rtol * np.maximum(np.abs(u1), np.abs(u0))
                 if (np.abs(r) <= scale).all():
@@ -300,7 +316,7 @@ class Implicit:
                     raise SimulationError(f"implicit step at t = {t:.9g} produced non-finite "
                                           f"coupling values ({self._worst(r)})", time=t)
                 if self._J is None or iteration > 3:
-                    D = self._sensitivity(t, h, states, u0, u1, y)
+                    D = self._sensitivity(t, h, u0, u1, y)
                     J = np.eye(self.n_in) - self.G @ D
                     try:
                         # small and well conditioned (identity minus the coupling):
@@ -323,8 +339,7 @@ class Implicit:
             self._u_prev = (h, u0)
             run.signals[self.out_slot] = y
         finally:
-            for slave, state in zip(run.slaves, states):
-                slave.free_state(state)
+            self.candidates.free()
 
     def _worst(self, r):
         j = int(np.nanargmax(np.abs(np.nan_to_num(r, nan=np.inf))))

@@ -12,6 +12,7 @@ import time as _time
 
 import numpy as np
 
+from .algorithms import Candidates
 from .errors import TopologyError
 from .fastloop import FastLoop, FastLoopUnavailable, SlaveSpec
 from .stepping import TimeGrid, problem_error
@@ -132,3 +133,35 @@ class FastStepper:
             raise problem_error(result.problem, run.slaves, self.max_abs)
         self.recorder.add(t + h, run.reorder(result.records)[-1, 1:], force=True)
         self.t, self.n = t + h, self.n + 1
+
+
+class CompiledCandidates(Candidates):
+    """Candidate steps of the implicit algorithm in the compiled loop: the
+    FMU states saved and restored in C, one ``eval_step`` call per candidate
+    for all FMUs. Re-runs of single FMUs (finite differences) go through
+    the Python back end from the same saved states."""
+
+    def __init__(self, run, loop: FastLoop):
+        super().__init__(run)
+        self.loop = loop
+
+    def save(self):
+        problem = self.loop.save_states()
+        if problem is not None:
+            raise problem_error(problem, self.run.slaves)
+
+    def restore(self, k: int):
+        self.run.slaves[k].set_state(self.loop.saved_state(k))
+
+    def free(self):
+        """Nothing: the loop keeps its saved states until it is closed."""
+
+    def evaluate(self, t, h, u0, u1, hold=False, ks=None):
+        if ks is not None:
+            return super().evaluate(t, h, u0, u1, hold, ks)
+        # the compiled loop interpolates from u0 to u1 for every FMU that can; holding the
+        # inputs at their t+h values is the same call with u0 = u1
+        y, problem = self.loop.eval_step(t, h, u1 if hold else u0, u1)
+        if problem is not None:
+            raise problem_error(problem, self.run.slaves)
+        return y

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 from .algorithms import GaussSeidel, Implicit, Jacobi, PythonStepper, StepControl
 from .errors import TopologyError
-from .fastpath import FastStepper, make_loop
+from .fastpath import CompiledCandidates, FastStepper, make_loop
 from .results import Recorder, write_csv, write_parquet
 from .slave import Slave
 from .stepping import STOPS, Limits, TimeGrid, stop_reason
@@ -181,11 +181,14 @@ def _resolve_outputs(topology: Topology, outputs) -> list[Signal]:
 
 
 def make_algorithm(run: Runner, name: str, options: dict, loop=None):
+    """The algorithm of the plan; the implicit one takes its candidate steps
+    in the compiled loop when there is one."""
     if name == "jacobi":
         return Jacobi(run)
     if name == "gauss_seidel":
         return GaussSeidel(run)
-    return Implicit(run, loop=loop, **options)
+    candidates = CompiledCandidates(run, loop) if loop is not None else None
+    return Implicit(run, candidates=candidates, **options)
 
 
 def simulate(topology: Topology, stop_time: float, outputs=None, *, step_size=None,
