@@ -35,6 +35,10 @@ Step-size control (``tolerance=``)
     Step doubling on top of any of them: a step h and two steps h/2 from the
     same rolled-back state; their difference on every exchanged signal is the
     error estimate; a rejected step is repeated with a smaller h.
+
+This module is also the Python back end of a run (:class:`PythonStepper`,
+:class:`Candidates`); ``fastpath`` is the compiled one, and ``stepping``
+holds what a step means for both (time grid, limits, discards, messages).
 """
 from __future__ import annotations
 
@@ -423,6 +427,7 @@ class PythonStepper:
         self.h = grid.h               # the next step size (step-size control changes it)
 
     def advance(self):
+        """Take the next communication step (a shorter one onto the stop time last)."""
         run, grid = self.run, self.grid
         t = self.t
         run.set_external(t)

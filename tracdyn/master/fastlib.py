@@ -31,18 +31,19 @@ ABI_VERSION = 2
 JACOBI = 0
 GAUSS_SEIDEL = 1
 ALGORITHMS = {"jacobi": JACOBI, "gauss_seidel": GAUSS_SEIDEL, "gauss-seidel": GAUSS_SEIDEL,
-               "gaussseidel": GAUSS_SEIDEL, "gs": GAUSS_SEIDEL,
-               JACOBI: JACOBI, GAUSS_SEIDEL: GAUSS_SEIDEL}
+              "gaussseidel": GAUSS_SEIDEL, "gs": GAUSS_SEIDEL,
+              JACOBI: JACOBI, GAUSS_SEIDEL: GAUSS_SEIDEL}
 
+# tdm_run flags
 REFRESH = 1
 RECORD_INITIAL = 2
 
 KINDS = {0: None, 1: "status", 2: "output", 3: "record", 4: "buffer_full",
-          5: "unsupported", 6: "argument"}
+         5: "unsupported", 6: "argument"}
 FUNCTIONS = {0: None, 1: "fmi2SetReal", 2: "fmi2GetReal", 3: "fmi2DoStep",
-              4: "fmi2SetRealInputDerivatives", 5: "fmi2GetFMUstate", 6: "fmi2SetFMUstate"}
+             4: "fmi2SetRealInputDerivatives", 5: "fmi2GetFMUstate", 6: "fmi2SetFMUstate"}
 STATUS = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error",
-           4: "fmi2Fatal", 5: "fmi2Pending"}
+          4: "fmi2Fatal", 5: "fmi2Pending"}
 
 
 class FastLoopUnavailable(RuntimeError):
@@ -73,6 +74,10 @@ def library_path() -> Path:
                          ).hexdigest()[:16]
     return _cache_dir() / f"fastloop-{key}{toolchain.library_suffix()}"
 
+
+# --------------------------------------------------------------------------
+# The C structs of fastloop.c (TdmSlave, TdmSystem, TdmProblem, TdmRunArgs,
+# TdmEvalArgs), field by field
 
 class CSlave(ctypes.Structure):
     _fields_ = [

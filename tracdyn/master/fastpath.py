@@ -1,10 +1,12 @@
-"""The default (compiled) path of the runner.
+"""The compiled back end of the runner (the default path).
 
 Jacobi and Gauss-Seidel at a fixed step run entirely in the compiled loop of
-``fastloop.c``, in chunks (so Ctrl-C and the progress bar stay responsive);
-the implicit algorithm evaluates its candidate steps there. The pure-Python
-path (``fast=False``) does the same FMI calls in the same order and is the
-reference the tests compare against.
+``fastloop.c``, in chunks (so Ctrl-C and the progress bar stay responsive)
+(:class:`FastStepper`); the implicit algorithm evaluates its candidate steps
+there (:class:`CompiledCandidates`). The Python back end (``fast=False``,
+``algorithms``) does the same FMI calls in the same order and is the
+reference the tests compare against; both stop and report through
+``stepping``.
 """
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ import numpy as np
 from .algorithms import Candidates
 from .errors import TopologyError
 from .fastloop import FastLoop, FastLoopUnavailable, SlaveSpec
-from .stepping import TimeGrid, problem_error
+from .stepping import Limits, TimeGrid, problem_error
 
 
 def make_loop(run, plan, fast):
@@ -51,19 +53,22 @@ def make_loop(run, plan, fast):
 
 
 class FastStepper:
-    """Fixed-step Jacobi/Gauss-Seidel in the compiled loop, chunk by chunk.
+    """Fixed-step Jacobi/Gauss-Seidel in the compiled loop, chunk by chunk
+    (the compiled back end of a run; ``algorithms.PythonStepper`` is the other).
 
     ``t`` and ``n`` (steps done) move on when a chunk has run and its rows
     are recorded; a problem in the chunk raises the exception of
     :func:`stepping.problem_error` with them still at the chunk's start."""
 
-    def __init__(self, run, loop: FastLoop, algorithm: str, grid: TimeGrid, decimation: int,
-                 max_abs: float, recorder, bar):
+    def __init__(self, run, loop: FastLoop, algorithm: str, grid: TimeGrid, limits: Limits,
+                 decimation: int, recorder, bar):
+        if limits.bounds:
+            raise ValueError("bounds are checked by the Python back end")
         self.run, self.loop = run, loop
         self.algorithm = algorithm
         self.grid = grid
         self.decimation = decimation
-        self.max_abs = max_abs or 0.0
+        self.max_abs = limits.max_abs or 0.0          # the C loop checks finiteness and max_abs
         self.recorder, self.bar = recorder, bar
         self.t, self.n = grid.start, 0
         self.chunk = 256

@@ -11,10 +11,9 @@ from __future__ import annotations
 
 import time as _time
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
-
-from typing import TYPE_CHECKING
 
 from .algorithms import GaussSeidel, Implicit, Jacobi, PythonStepper, StepControl
 from .errors import TopologyError
@@ -244,7 +243,7 @@ def simulate(topology: Topology, stop_time: float, outputs=None, *, step_size=No
         bar = _progress(progress, stop_time - start)
         if loop is not None and control is None and not bounds and \
                 plan.algorithm in ("jacobi", "gauss_seidel"):
-            stepper = FastStepper(run, loop, plan.algorithm, grid, decimation, max_abs,
+            stepper = FastStepper(run, loop, plan.algorithm, grid, limits, decimation,
                                   recorder, bar)
         else:
             stepper = PythonStepper(run, algo, control, grid, limits, recorder, bar)
