@@ -10,6 +10,7 @@ import pytest
 from conftest import SHIPPED
 from tracdyn.analysis.linear import (StateSpace, SymbolicLinearization, linearize_fmu,
                                      linearize_model, linearize_topology, steady_state)
+from tracdyn.assembly import monolithic_export
 from tracdyn.analysis.torsion import Coupling, TorsionChain
 from tracdyn.master import Topology
 
@@ -181,7 +182,6 @@ def test_topology_against_torsion_chain(shipped_fmus, chain):
 def test_topology_linearisation_against_its_monolithic_fmu(shipped_fmus, build_test_fmu):
     """linearize_topology (symbolic) = linearize_fmu of the monolithic FMU
     built from the same topology (a load torque as an input)."""
-    from tracdyn.master.monolithic import monolithic_export
     topo = Topology(step_size=1e-4)
     motor = topo.add("motor", shipped_fmus["DCMotor"], U=1450.0, w=90.0, psi=3.0)
     shaft = topo.add("shaft", shipped_fmus["SpringDamper"], c=2e6, d=50.0)

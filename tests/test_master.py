@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from tracdyn.analysis.signals import fit_damped_sine
+from tracdyn.assembly import monolithic_topology
 from tracdyn.dsl import Component, Eq, Input, Output, Parameter, When, Terminate, Variable, der, fmu, time
 from tracdyn.master import SimulationError, Topology, TopologyError, write_csv, write_parquet
 
@@ -126,7 +127,6 @@ def test_step_size_control_meets_its_tolerance(shipped_fmus, build_test_fmu):
 
 
 def test_monolithic_reference_matches_the_cosimulation(shipped_fmus, tmp_path):
-    from tracdyn.master.monolithic import monolithic_topology
     topo = two_mass(shipped_fmus, "implicit", 1e-5, d=30.0)
     co = topo.simulate(0.02, OUT, fast=False)
     mono = monolithic_topology(topo, "TwoMassReference", out_dir=tmp_path, rtol=1e-10,

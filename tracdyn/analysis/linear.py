@@ -20,7 +20,7 @@ Three routes to the same matrices:
   "finite_differences"`` gets the same matrices by central differences of the
   FMU, for FMUs without directional derivatives and as a check.
 * ``linearize_topology(topology)``: a topology of our FMUs through
-  ``tracdyn.master.monolithic.monolithic_export``, i.e. linearised from the
+  ``tracdyn.assembly.monolithic_export``, i.e. linearised from the
   same equations the co-simulation integrates (the state names are
   ``"<instance>.<variable>"``, given inputs ``u_<instance>_<variable>``).
 
@@ -48,6 +48,9 @@ from pathlib import Path
 import numpy as np
 import sympy
 from sympy.printing.numpy import NumPyPrinter
+
+from ..assembly import monolithic_export
+from ..master.slave import Slave, read_fmu
 
 __all__ = ["StateSpace", "SymbolicLinearization", "linearize_model", "linearize_fmu",
            "linearize_topology", "steady_state"]
@@ -581,7 +584,6 @@ def linearize_topology(topology, operating_point=None, parameters=None, inputs=N
     ``"<instance>.<variable>"``; inputs given from outside the topology become
     ``u_<instance>_<variable>`` (the value at the start time is u0); free
     flanges take no input. The time is the topology's start time."""
-    from ..master.monolithic import monolithic_export
     export = monolithic_export(topology, name)
     lin = SymbolicLinearization(export, inputs, outputs)
     return lin.at(operating_point, parameters, topology.start_time, steady_state,
@@ -606,7 +608,6 @@ def linearize_fmu(path, values=None, outputs=None, inputs=None, *, start_time: f
     of a fresh instance whose states and inputs are set to the operating
     point (after ``simulate_to``, the discrete variables keep their start
     values there)."""
-    from ..master.slave import Slave, read_fmu
     if method not in ("directional", "finite_differences"):
         raise ValueError(f"method must be 'directional' or 'finite_differences', not {method!r}")
     info = read_fmu(Path(path))
@@ -678,7 +679,6 @@ def _var(info, name, role):
 def _fd_jacobian(info, start, knowns, unknowns, time, h, instance_name):
     """Central differences of the unknowns with respect to the knowns in
     initialisation mode (states and inputs may be set there)."""
-    from ..master.slave import Slave
     slave = Slave(instance_name + "_fd", info)
     try:
         slave.setup(time, None, None)

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from ..io import atomic_write_with
+
 
 @dataclass
 class Mode:
@@ -190,7 +192,6 @@ def plot_mode_shapes(modes, names, path=None, title="Mode shapes"):
     fig.suptitle(title)
     fig.tight_layout()
     if path is not None:
-        from ..io import atomic_write_with
         atomic_write_with(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
         plt.close(fig)
     return fig
@@ -216,7 +217,6 @@ def plot_frequencies(x, frequencies, path=None, xlabel="parameter", title="",
     ax.set_title(title)
     fig.tight_layout()
     if path is not None:
-        from ..io import atomic_write_with
         atomic_write_with(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
         plt.close(fig)
     return fig

@@ -88,13 +88,13 @@ import uuid
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 import pandas as pd
 
-if TYPE_CHECKING:  # pragma: no cover
-    from ..master import Topology
+from ..master import SimulationError, Topology, TopologyError, write_csv, write_parquet
+from .signals import fit_damped_sine
 
 __all__ = [
     "ERROR_COLUMN", "SweepError", "grid", "as_points", "sweep", "fmu_sweep", "Simulation",
@@ -592,7 +592,6 @@ def _assemble(frame: pd.DataFrame, outcome: list, state: dict) -> pd.DataFrame:
 def _writer(path):
     if path is None:
         return None
-    from ..master.results import write_csv, write_parquet
     suffix = Path(path).suffix.lower()
     if suffix == ".csv":
         return write_csv
@@ -629,12 +628,11 @@ def _read_fmus(fmus) -> dict[str, bytes]:
 
 
 # ----------------------------------------------------------------------- FMU simulations
-def single_fmu(fmu_paths: Mapping[str, Path], point: Mapping) -> "Topology":
+def single_fmu(fmu_paths: Mapping[str, Path], point: Mapping) -> Topology:
     """A Topology of the one FMU in ``fmu_paths``, its instance named by the
     FMU's name, the point's keys set as its parameter, start or input values
     (``"shaft.c"``, or ``"<name>.shaft.c"``), every other input held at its
     start value (0 when it has none)."""
-    from ..master import Topology, TopologyError
     if len(fmu_paths) != 1:
         raise TopologyError(f"single_fmu builds a topology of one FMU, not of {len(fmu_paths)} "
                             f"({sorted(fmu_paths)}); give build=")
@@ -689,7 +687,6 @@ class fitted_frequency:  # noqa: N801 (used like a function)
     prefix: str = ""
 
     def __call__(self, df: pd.DataFrame, point=None) -> dict:
-        from .signals import fit_damped_sine
         part = df if self.t_min is None else df[df.index >= self.t_min]
         fit = fit_damped_sine(part.index.values, part[self.column].values)
         return {f"{self.prefix}frequency": fit.frequency, f"{self.prefix}decay": fit.decay,
@@ -733,7 +730,6 @@ class Simulation:
     options: dict = field(default_factory=dict)
 
     def __call__(self, point: dict, fmu_paths: Mapping[str, Path]):
-        from ..master.errors import SimulationError
         if self.stop_time is None:
             raise ValueError("Simulation needs a stop_time (a number or a function of the point)")
         topo = (self.build or single_fmu)(fmu_paths, point)

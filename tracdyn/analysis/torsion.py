@@ -15,6 +15,10 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg
 
+from ..master import Topology
+from .modes import damped_modes, incidence, undamped_modes
+from .signals import fit_damped_sine
+
 
 @dataclass
 class Coupling:
@@ -71,7 +75,6 @@ class TorsionChain:
 
     def modes(self):
         """Undamped modes with energy shares (``tracdyn.analysis.modes``)."""
-        from .modes import incidence, undamped_modes
         M, K, _ = self.matrices()
         return undamped_modes(M, K, self.names, [c.c for c in self.couplings],
                               incidence(self.n, [c.ratio for c in self.couplings]),
@@ -80,7 +83,6 @@ class TorsionChain:
     def damped_modes(self, C_extra=None, **kw):
         """Damped modes of the chain, with an optional extra damping matrix
         (e.g. the wheel-rail contact's C1 r^2/v at the wheels)."""
-        from .modes import damped_modes, incidence
         M, K, C = self.matrices()
         if C_extra is not None:
             C = C + C_extra
@@ -105,7 +107,6 @@ class TorsionChain:
         maps inertia names to another FMU with the same flanges (for example
         ``{"wheel_a": "Wheel"}``, whose extra ``rail`` flange is left to the
         caller to connect)."""
-        from ..master import Topology
         if isinstance(fmu_dir, Mapping):
             paths = {name: Path(p) for name, p in fmu_dir.items()}
             fmu = paths.__getitem__
@@ -144,7 +145,6 @@ class TorsionChain:
         """Natural frequencies (Hz) identified from a free response: each modal
         coordinate is fitted with a damped sine (mode 0, the rigid-body
         rotation, is skipped and reported as 0)."""
-        from .signals import fit_damped_sine
         eta = self.modal_speeds(speeds)
         modes = range(1, self.n) if modes is None else modes
         out = np.zeros(self.n)

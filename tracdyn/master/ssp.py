@@ -54,6 +54,7 @@ import zipfile
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import TYPE_CHECKING
 from urllib.parse import unquote, urlparse
 
 import fmpy
@@ -62,7 +63,10 @@ from lxml import etree
 from .. import __version__
 from ..codegen import units as unitlib
 from .errors import TopologyError
-from .topology import Signal, Topology
+from .wiring import Signal
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .topology import Topology
 
 NS = {p: f"http://ssp-standard.org/SSP1/SystemStructure{n}" for p, n in [
     ("ssc", "Common"), ("ssd", "Description"), ("ssv", "ParameterValues"),
@@ -363,21 +367,23 @@ class _Source:
         return target.resolve()
 
 
-def read_ssp(path, *, extract_to=None, step_size: float | None = None,
-             algorithm: str | None = None, validate: bool = False) -> Topology:
-    """Read an SSP 1.0 archive, folder or ``.ssd`` file into a Topology (see
-    the module docstring). ``extract_to``: folder for the FMUs of an archive
-    (default: the cache); ``step_size``/``algorithm`` override the file's;
-    ``validate``: check the SSD against the SSP 1.0 XSD first."""
+def read_ssp(path, topology_class: type[Topology], *, extract_to=None,
+             step_size: float | None = None, algorithm: str | None = None,
+             validate: bool = False) -> Topology:
+    """Read an SSP 1.0 archive, folder or ``.ssd`` file into a new
+    ``topology_class`` (``Topology.from_ssp`` passes its class; see the module
+    docstring). ``extract_to``: folder for the FMUs of an archive (default:
+    the cache); ``step_size``/``algorithm`` override the file's; ``validate``:
+    check the SSD against the SSP 1.0 XSD first."""
     src = _Source(path, extract_to)
     try:
-        return _read(src, step_size, algorithm, validate)
+        return _read(src, topology_class, step_size, algorithm, validate)
     finally:
         if src.zip is not None:
             src.zip.close()
 
 
-def _read(src: _Source, step_size, algorithm, validate) -> Topology:
+def _read(src: _Source, topology_class, step_size, algorithm, validate) -> Topology:
     if isinstance(src.ssd, Path) and not src.ssd.exists() or \
             src.zip is not None and SSD not in src.zip.namelist():
         raise TopologyError(f"{src.path}: no {SSD} at its root; not an SSP")
@@ -393,9 +399,10 @@ def _read(src: _Source, step_size, algorithm, validate) -> Topology:
         step, algo, source = step_size or step, algorithm or algo, "option"
     experiment = root.find("ssd:DefaultExperiment", NS)
     experiment = {} if experiment is None else experiment.attrib
-    topo = Topology(step_size=step, algorithm=algo,
-                    start_time=float(experiment.get("startTime", 0)),
-                    tolerance=settings["tolerance"], fmu_tolerance=settings["fmu_tolerance"])
+    topo = topology_class(step_size=step, algorithm=algo,
+                          start_time=float(experiment.get("startTime", 0)),
+                          tolerance=settings["tolerance"],
+                          fmu_tolerance=settings["fmu_tolerance"])
     units = _unit_table(root, "ssd")
     components = []
     for el in system.findall("ssd:Elements/*", NS):

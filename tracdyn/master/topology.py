@@ -17,46 +17,21 @@ ModelStructure dependencies. Errors name the instances and variables.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING
 
-from ..codegen import units as unitlib
 from .errors import TopologyError
-from .slave import Connector, FmuInfo, read_fmu
+from .slave import FmuInfo, read_fmu
+from .ssp import read_ssp, write_ssp
+from .wiring import Connection, InputValue, Port, Signal, units_agree
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .plan import Plan
+
+__all__ = ["ALGORITHMS", "Connection", "InputValue", "Instance", "Port", "Signal", "Topology",
+           "units_agree"]
 
 ALGORITHMS = ("auto", "jacobi", "gauss_seidel", "implicit")
-
-
-@dataclass(frozen=True)
-class Signal:
-    """One variable of one instance."""
-
-    instance: str
-    variable: str
-
-    def __str__(self):
-        return f"{self.instance}.{self.variable}"
-
-
-@dataclass(frozen=True)
-class Port:
-    """A physical connector (flange, pin) of one instance."""
-
-    instance: str
-    connector: Connector
-
-    def __str__(self):
-        return f"{self.instance}.{self.connector.name}"
-
-
-@dataclass(frozen=True)
-class Connection:
-    """A Real/Integer/Boolean value copied from an output to an input."""
-
-    source: Signal
-    target: Signal
-    via: str = ""                 # the flange connection it belongs to, if any
 
 
 class Instance:
@@ -86,14 +61,6 @@ class Instance:
 
     def __repr__(self):
         return f"<Instance {self.name} of {self.info.path.name}>"
-
-
-@dataclass
-class InputValue:
-    value: float | Callable[[float], float]
-
-    def at(self, t: float) -> float:
-        return float(self.value(t)) if callable(self.value) else float(self.value)
 
 
 class Topology:
@@ -262,41 +229,26 @@ class Topology:
         return self._variable(self._signal(target))
 
     # ---------------------------------------------------------------- checks
-    def validate(self, algorithm: str | None = None) -> "Plan":
+    def validate(self, algorithm: str | None = None) -> Plan:
         """Check the topology and return the plan that the algorithms run.
         Raises TopologyError listing every problem."""
+        # in-function until plan.py imports only the wiring (not topology) at module level
         from .plan import make_plan
         return make_plan(self, algorithm or self.algorithm)
 
     # ---------------------------------------------------------------- running
     def simulate(self, stop_time: float, outputs=None, **options):
         """Run from ``start_time`` to ``stop_time``; see ``tracdyn.master.run.simulate``."""
+        # in-function until run.py imports only the wiring (not topology) at module level
         from .run import simulate
         return simulate(self, stop_time, outputs=outputs, **options)
 
     def to_ssp(self, path, **options):
-        from .ssp import write_ssp
+        """Write the topology as an SSP 1.0 archive (``tracdyn.master.ssp.write_ssp``)."""
         return write_ssp(self, path, **options)
 
     @classmethod
-    def from_ssp(cls, path, **options) -> "Topology":
-        from .ssp import read_ssp
-        return read_ssp(path, **options)
-
-    def monolithic(self, name: str = "Monolithic", **export_options):
-        """The same drive flattened into one FMU from the components of our
-        FMUs (see ``tracdyn.master.monolithic``)."""
-        from .monolithic import monolithic_export
-        return monolithic_export(self, name, **export_options)
-
-
-def units_agree(u1: str | None, u2: str | None) -> bool:
-    """Same unit, or both parse to the same dimension and factor; a missing
-    unit on either side is not a conflict."""
-    if not u1 or not u2 or u1 == u2:
-        return True
-    try:
-        d1, d2 = unitlib.parse(u1), unitlib.parse(u2)
-    except unitlib.UnitError:
-        return False
-    return d1.same_kind(d2) and abs(d1.factor - d2.factor) <= 1e-12 * abs(d1.factor)
+    def from_ssp(cls, path, **options) -> Topology:
+        """A topology read from an SSP 1.0 archive, folder or ``.ssd`` file
+        (``tracdyn.master.ssp.read_ssp``)."""
+        return read_ssp(path, cls, **options)
