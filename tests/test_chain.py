@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from tracdyn.drives import fully_suspended_drive
-from tracdyn.master.monolithic import monolithic_topology
+from tracdyn.assembly import monolithic_topology
 
 CHAIN = fully_suspended_drive()
 STOP, STEP = 0.4, 2e-5

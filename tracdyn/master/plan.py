@@ -13,12 +13,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..codegen import units as unitlib
 from ..graph import strongly_connected_components, topological_order
 from .errors import TopologyError
+from .wiring import units_agree
 
 if TYPE_CHECKING:                   # topology.py imports this module
-    from .topology import Connection, InputValue, Signal, Topology
+    from .topology import Topology
+    from .wiring import Connection, InputValue, Signal
 
 TYPE_CLASS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer",
               "Boolean": "Boolean", "String": "String"}
@@ -235,18 +236,6 @@ def gauss_seidel_order(topology: Topology) -> list[int]:
         if depends and c.source.instance != c.target.instance:
             after[index[c.target.instance]].add(index[c.source.instance])
     return topological_order(len(names), after)
-
-
-def units_agree(u1: str | None, u2: str | None) -> bool:
-    """Same unit, or both parse to the same dimension and factor; a missing
-    unit on either side is not a conflict."""
-    if not u1 or not u2 or u1 == u2:
-        return True
-    try:
-        d1, d2 = unitlib.parse(u1), unitlib.parse(u2)
-    except unitlib.UnitError:
-        return False
-    return d1.same_kind(d2) and abs(d1.factor - d2.factor) <= 1e-12 * abs(d1.factor)
 
 
 def slot_vector(plan: Plan) -> np.ndarray:

@@ -24,7 +24,8 @@ from .stepping import STOPS, Limits, TimeGrid, stop_reason
 
 if TYPE_CHECKING:                   # topology.py imports this module
     from .plan import Plan
-    from .topology import Signal, Topology
+    from .topology import Topology
+    from .wiring import Signal
 
 
 class Runner:

@@ -18,15 +18,13 @@ ModelStructure dependencies. Errors name the instances and variables.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from .errors import TopologyError
+from .plan import Plan, make_plan
+from .run import simulate as _simulate
 from .slave import FmuInfo, read_fmu
 from .ssp import read_ssp, write_ssp
 from .wiring import Connection, InputValue, Port, Signal, units_agree
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .plan import Plan
 
 __all__ = ["ALGORITHMS", "Connection", "InputValue", "Instance", "Port", "Signal", "Topology",
            "units_agree"]
@@ -232,16 +230,12 @@ class Topology:
     def validate(self, algorithm: str | None = None) -> Plan:
         """Check the topology and return the plan that the algorithms run.
         Raises TopologyError listing every problem."""
-        # in-function until plan.py imports only the wiring (not topology) at module level
-        from .plan import make_plan
         return make_plan(self, algorithm or self.algorithm)
 
     # ---------------------------------------------------------------- running
     def simulate(self, stop_time: float, outputs=None, **options):
         """Run from ``start_time`` to ``stop_time``; see ``tracdyn.master.run.simulate``."""
-        # in-function until run.py imports only the wiring (not topology) at module level
-        from .run import simulate
-        return simulate(self, stop_time, outputs=outputs, **options)
+        return _simulate(self, stop_time, outputs=outputs, **options)
 
     def to_ssp(self, path, **options):
         """Write the topology as an SSP 1.0 archive (``tracdyn.master.ssp.write_ssp``)."""
