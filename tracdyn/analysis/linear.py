@@ -42,12 +42,17 @@ position along those directions at the initial guess.
 from __future__ import annotations
 
 import functools
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import sympy
 from sympy.printing.numpy import NumPyPrinter
+
+from ..dsl import Component, ExplicitModel, Export, compile_model, fmu
+from ..dsl import time as _time
+from ..dsl.functions import numeric_function as _lambdify
 
 __all__ = ["StateSpace", "SymbolicLinearization", "linearize_model", "linearize_fmu",
            "linearize_topology", "steady_state"]
@@ -155,7 +160,6 @@ def _as_mass(M):
 # ============================================================================ symbolic
 def _model_of(model, causality=None):
     """An ExplicitModel from an Export, a component class or an ExplicitModel."""
-    from ..dsl import Component, Export, ExplicitModel, compile_model, fmu
     if isinstance(model, ExplicitModel):
         return model
     if isinstance(model, Export):
@@ -163,7 +167,6 @@ def _model_of(model, causality=None):
     if isinstance(model, type) and issubclass(model, Component):
         if causality is not None:
             return compile_model(fmu(model, **causality))
-        import sys
         module = sys.modules.get(model.__module__)
         exports = [e for e in getattr(module, "EXPORTS", []) if e.component is model]
         if len(exports) != 1:
@@ -172,102 +175,6 @@ def _model_of(model, causality=None):
         return compile_model(exports[0])
     raise TypeError(f"cannot linearise {model!r}: give an Export, a component class or an "
                     f"ExplicitModel")
-
-
-def _numeric_functions(exprs) -> dict:
-    """Python implementations of the sympy functions of tracdyn and of the
-    components met in ``exprs``, by the names lambdify prints: tables, the
-    PWM carrier, maximum/minimum; component functions by their numeric
-    ``_value`` or their ``definition`` (params, expr); any other function
-    class outside sympy through sympy's own evaluation at numbers."""
-    from ..dsl import functions as fn
-    namespace = {}
-    for expr in exprs:
-        for f in expr.atoms(sympy.Function):
-            cls = type(f)
-            name = cls.__name__
-            if name in namespace:
-                continue
-            if hasattr(cls, "_value"):
-                namespace[name] = cls._value
-            elif getattr(cls, "definition", None) is not None:
-                params, definition = cls.definition
-                namespace[name] = _lambdify_scalar(params, definition)
-            elif issubclass(cls, fn.Table1DBase):
-                namespace[name] = functools.partial(
-                    lambda x, c: fn._interp1(c.xs, c.ys, float(x), c.derivative or 0), c=cls)
-            elif issubclass(cls, fn.Table2DBase):
-                namespace[name] = functools.partial(
-                    lambda x, y, c: fn._interp2(c.xs, c.ys, c.zs, float(x), float(y),
-                                                c.derivative or 0), c=cls)
-            elif cls is fn.triangle:
-                namespace[name] = _triangle
-            elif cls is fn.triangle_slope:
-                namespace[name] = _triangle_slope
-            elif cls is fn.maximum:
-                namespace[name] = max
-            elif cls is fn.minimum:
-                namespace[name] = min
-            elif not cls.__module__.startswith("sympy"):
-                namespace[name] = functools.partial(_sympy_value, cls)
-    return namespace
-
-
-def _sympy_value(cls, *args):
-    value = cls(*[sympy.Float(a) for a in args])
-    try:
-        return float(value)
-    except TypeError:
-        raise ValueError(f"the function {cls.__name__} has no numeric value at {args}") from None
-
-
-def _lambdify_scalar(params, expr):
-    fn = _lambdify(list(params), [expr])
-    return lambda *args: fn(*args)[0]
-
-
-def _triangle(x):
-    frac = x - np.floor(x)
-    return 4 * frac - 1 if frac < 0.5 else 3 - 4 * frac
-
-
-def _triangle_slope(x):
-    return 4.0 if x - np.floor(x) < 0.5 else -4.0
-
-
-class _ArgumentPrinter(NumPyPrinter):
-    """NumPy printer that prints the model's symbols (``"inertia1.phi"``, not
-    Python identifiers) as the names of the plain argument symbols ``_a<k>``,
-    so that lambdify need not substitute them (rebuilding large Piecewise
-    expressions is slow)."""
-
-    def __init__(self, names):
-        super().__init__({"fully_qualified_modules": False, "inline": True,
-                          "allow_unknown_functions": True, "user_functions": {}})
-        self._names = names
-
-    def _print_Symbol(self, expr):
-        name = self._names.get(expr)
-        return name if name is not None else super()._print_Symbol(expr)
-
-
-def _lambdify(args, exprs):
-    """A fast numeric function of ``args`` returning the list ``exprs``."""
-    exprs = [sympy.sympify(e) for e in exprs]
-    if not exprs:
-        return lambda *a: []
-    plain = [sympy.Symbol(f"_a{k}") for k in range(len(args))]
-    printer = _ArgumentPrinter({a: str(p) for a, p in zip(args, plain)})
-    fn = sympy.lambdify(plain, exprs, modules=[_numeric_functions(exprs), "numpy"],
-                        cse=True, printer=printer)
-
-    def evaluate(*values):
-        # IEEE semantics as in the generated C: common subexpressions are
-        # hoisted out of Piecewise branches, so a branch not taken may divide
-        # by zero; that must give inf/nan, not an exception
-        with np.errstate(all="ignore"):
-            return [float(v) for v in fn(*[np.float64(v) for v in values])]
-    return evaluate
 
 
 def _jacobian(rows, cols):
@@ -323,8 +230,7 @@ class SymbolicLinearization:
         blocks = [[e for row in _jacobian(rows, cols) for e in row]
                   for rows, cols in ((f, self._x), (f, u_sel), (g, self._x), (g, u_sel))]
         exprs = f + g + sum(blocks, [])
-        from ..dsl.symbolic import time
-        self._args = self._par + self._calc + self._disc + self._x + self._u + [time]
+        self._args = self._par + self._calc + self._disc + self._x + self._u + [_time]
         self._f_exprs = f
         self._A_exprs = blocks[0]
         self._evaluate = _lambdify(self._args, exprs)

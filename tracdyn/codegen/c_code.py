@@ -2,8 +2,10 @@
 variable table, with sympy's C99 printer and common-subexpression elimination.
 
 Generated code only reads and writes the variable vectors through the
-``R_``/``I_``/``B_``/``TIME_`` macros of ``runtime/model.h``; every symbol is
-mapped before any C is written, and an unmapped symbol is refused.
+``R_``/``I_``/``B_``/``TIME_`` macros of ``runtime/model.h``, with the value
+references named by an enum of config.h (``R_(vr_flange_a_tau)``); every symbol
+is mapped before any C is written, and an unmapped symbol is refused. A
+function of an equation prints its own C (``tracdyn.dsl.functions``).
 """
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import sympy
 from sympy.printing.c import C99CodePrinter
 
 from ..dsl.errors import ModelError
+from ..dsl.functions import EquationFunction
 from ..dsl.solve import ExplicitModel
 from ..dsl.symbolic import Assign, Reinit, Terminate, time
 from .variables import FmuVariable, VariableTable
@@ -35,7 +38,7 @@ class ModelPrinter(C99CodePrinter):
         super().__init__({"strict": False, "math_macros": {}})
         self.mapping = mapping
         self.model_name = model_name
-        self.tables: dict = {}             # C name -> table function met while printing
+        self.declarations: dict = {}       # static C data of the functions met: name -> lines
 
     def _print_Symbol(self, expr):
         if expr in self.mapping:
@@ -49,34 +52,12 @@ class ModelPrinter(C99CodePrinter):
             return "INFINITY" if value > 0 else "(-INFINITY)"
         return repr(value) if "e" in repr(value) or "." in repr(value) else repr(value) + ".0"
 
-    # functions of tracdyn.dsl.functions (C helpers in runtime/tdmath.h)
-    def _print_triangle(self, expr):
-        return f"td_triangle({self._print(expr.args[0])})"
-
-    def _print_triangle_slope(self, expr):
-        return f"td_triangle_slope({self._print(expr.args[0])})"
-
-    def _print_maximum(self, expr):
-        return f"fmax({self._print(expr.args[0])}, {self._print(expr.args[1])})"
-
-    def _print_minimum(self, expr):
-        return f"fmin({self._print(expr.args[0])}, {self._print(expr.args[1])})"
-
-    def _print_Table1DBase(self, expr):
-        name = self._table(expr)
-        return (f"td_interp1({self._print(expr.args[0])}, {name}_x, {name}_y, "
-                f"{len(expr.xs)}, {expr.derivative})")
-
-    def _print_Table2DBase(self, expr):
-        name = self._table(expr)
-        x, y = (self._print(a) for a in expr.args)
-        return (f"td_interp2({x}, {y}, {name}_x, {len(expr.xs)}, {name}_y, {len(expr.ys)}, "
-                f"{name}_z, {expr.derivative})")
-
-    def _table(self, expr) -> str:
-        name = f"TD_TABLE_{expr.table_name}"
-        self.tables[name] = expr
-        return name
+    # functions of equations print their own C (tracdyn.dsl.functions)
+    def _print_Function(self, expr):
+        if isinstance(expr, EquationFunction):
+            self.declarations.update(expr.c_declarations())
+            return expr.c_code(self)
+        return super()._print_Function(expr)
 
     # numeric constants as literals: M_PI and M_E are not C99 (MSVC lacks them)
     def _print_Pi(self, expr):
@@ -106,7 +87,7 @@ class CodeWriter:
         mapping = {time: "TIME_"}
         for var in table.variables:
             if var.symbol is not None:
-                mapping[var.symbol] = f"{ACCESS[var.type]}({var.vr})"
+                mapping[var.symbol] = _access(var)
         self.printer = ModelPrinter(mapping, model.name)
 
     def c(self, expr) -> str:
@@ -167,6 +148,13 @@ def config_h(model: ExplicitModel, table: VariableTable, guid: str, source: str)
         f"#define N_EVENT_INDICATORS {len(model.events)}",
         f"#define N_SAMPLES {len(model.samples)}",
         "",
+        "/* value references, as in modelDescription.xml */",
+        "enum {",
+    ]
+    lines += [f"    {v.c_name} = {v.vr}," for v in t.variables]
+    lines += [
+        "};",
+        "",
     ]
     for name in ("solver.method", "solver.max_steps", "solver.rtol", "solver.atol",
                  "solver.h_fixed", "solver.h_max", "solver.event_tol"):
@@ -205,24 +193,23 @@ def model_c(model: ExplicitModel, table: VariableTable, source: str) -> str:
     body = []
     for v in t.variables:
         if v.start is not None and not isinstance(v.start, sympy.Basic):
-            body.append(f"    {ACCESS[v.type]}({v.vr}) = {_c_number(v.start, v.type)};"
-                        f"  /* {v.name} */")
+            body.append(f"    {_access(v)} = {_c_number(v.start, v.type)};")
     out += _function("void model_set_defaults(TdInstance *inst)", body)
 
     calc = t.of_role("calculated")
     out += _function("void model_calculated_parameters(TdInstance *inst)",
-                     w.assignments([f"R_({v.vr})" for v in calc], [v.expr for v in calc]))
+                     w.assignments([_access(v) for v in calc], [v.expr for v in calc]))
 
     out += _function("int model_check_parameters(TdInstance *inst)",
                      _checks(w, model, t, "init"))
     out += _function("int model_check_runtime(TdInstance *inst)", _checks(w, model, t, "run"))
 
     out += _function("void model_derivatives(TdInstance *inst)",
-                     w.assignments([f"R_({d.vr})" for d in derivs],
+                     w.assignments([_access(d) for d in derivs],
                                    [model.derivatives[x] for x in model.states]))
     calculated = [v for v in t.variables if v.role in ("output", "local", "derivative")]
     out += _function("void model_outputs(TdInstance *inst)",
-                     w.assignments([f"R_({v.vr})" for v in calculated],
+                     w.assignments([_access(v) for v in calculated],
                                    [v.expr for v in calculated]))
 
     f = sympy.Matrix([model.derivatives[x] for x in model.states])
@@ -251,22 +238,22 @@ def model_c(model: ExplicitModel, table: VariableTable, source: str) -> str:
                      timing + ["    (void)period;", "    (void)offset;"])
     out += _event_function(w, model, t, "model_sample_event", "due",
                            [(s.actions, "due[{k}]", s.origin) for s in model.samples])
-    head = out.index("")                    # tables go after the includes
-    out[head:head] = _table_arrays(w.printer.tables)
+    head = out.index("")                    # static data go after the includes
+    out[head:head] = _declarations(w.printer.declarations)
     return "\n".join(out) + "\n"
 
 
-def _table_arrays(tables: dict) -> list[str]:
-    lines = []
-    for name, fn in sorted(tables.items()):
-        data = [("x", fn.xs), ("y", fn.ys)] + ([("z", fn.zs)] if fn.zs else [])
-        for suffix, values in data:
-            lines.append(f"static const double {name}_{suffix}[{len(values)}] = "
-                         f"{{{', '.join(repr(float(v)) for v in values)}}};")
+def _declarations(declarations: dict) -> list[str]:
+    lines = [line for _, block in sorted(declarations.items()) for line in block]
     return [""] + lines if lines else []
 
 
 # ------------------------------------------------------------------------ pieces
+def _access(var: FmuVariable) -> str:
+    """The variable in its value vector: ``R_(vr_flange_a_tau)``."""
+    return f"{ACCESS[var.type]}({var.c_name})"
+
+
 def _function(signature: str, body: list[str]) -> list[str]:
     has_return = signature.startswith("int ")
     lines = [signature, "{", "    (void)inst;"]
@@ -282,7 +269,7 @@ def _function(signature: str, body: list[str]) -> list[str]:
 def _vr_table(name: str, variables: list[FmuVariable]) -> list[str]:
     size = {"TD_STATE_VR": "N_STATES", "TD_DERIVATIVE_VR": "N_STATES",
             "TD_REAL_INPUT_VR": "N_REAL_INPUTS", "TD_REAL_OUTPUT_VR": "N_REAL_OUTPUTS"}[name]
-    values = ", ".join(str(v.vr) for v in variables) or "0"
+    values = ", ".join(v.c_name for v in variables) or "0"
     return [f"const fmi2ValueReference {name}[TD_DIM({size})] = {{{values}}};"]
 
 
@@ -342,7 +329,7 @@ def _checks(w: CodeWriter, model: ExplicitModel, t: VariableTable, phase: str) -
             fmt = "%g" if lhs.type == "Real" else "%d"
             text = f"{check.origin}: {lhs.name} must be {op} {sympy.sstr(rel.rhs)} but is {fmt}"
             variables = [lhs]
-        args = "".join(f", {ACCESS[v.type]}({v.vr})" for v in variables)
+        args = "".join(f", {_access(v)}" for v in variables)
         status = "fmi2Error"
         fmt_text = _c_string(text).replace("%%g", "%g").replace("%%d", "%d")
         lines += [f"    if (!({w.c(check.condition)})) {{",
@@ -379,7 +366,7 @@ def _event_function(w: CodeWriter, model: ExplicitModel, t: VariableTable, name:
                 tmp = f"v{k}_{a}"
                 value = {"Real": tmp, "Integer": f"(fmi2Integer)floor({tmp} + 0.5)",
                          "Boolean": f"({tmp} != 0.0)"}[var.type]
-                body.append(f"        {ACCESS[var.type]}({var.vr}) = {value};  /* {var.name} */")
+                body.append(f"        {_access(var)} = {value};")
                 body.append("        flags |= TD_EVENT_CHANGED;")
             elif isinstance(action, Terminate):
                 body.append(f'        model_log(inst, fmi2OK, "logEvents", '

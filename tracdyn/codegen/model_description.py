@@ -7,6 +7,7 @@ not vanish identically.
 from __future__ import annotations
 
 import datetime
+import json
 import math
 import random
 import xml.etree.ElementTree as ET
@@ -214,7 +215,6 @@ def _vendor_annotations(root, model: ExplicitModel, export):
     connectors with their export causality, so that a master can pair flanges
     without guessing from names and rebuild a topology of our FMUs as one
     monolithic FMU."""
-    import json
     tool = ET.SubElement(ET.SubElement(root, "VendorAnnotations"), "Tool", {"name": "tracdyn"})
     cls = export.component
     component = ET.SubElement(tool, "Component", {          # the schema allows one element here

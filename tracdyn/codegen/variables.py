@@ -6,6 +6,7 @@ cannot disagree.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import sympy
@@ -41,7 +42,10 @@ class FmuVariable:
 
     @property
     def c_name(self) -> str:
-        return self.name.replace(".", "_")
+        """The C identifier of the value reference: ``vr_flange_a_tau`` for
+        ``flange_a.tau``, ``vr_der_w`` for ``der(w)``."""
+        name = self.name.replace("der(", "der_").replace(")", "").replace(".", "_")
+        return "vr_" + re.sub(r"\W", "_", name)
 
 
 @dataclass
@@ -165,12 +169,21 @@ def build_table(model: ExplicitModel, export: Export) -> VariableTable:
         var.index = index
         var.vr = counters[var.type]
         counters[var.type] += 1
+    _refuse_c_name_clashes(table)
     return table
+
+
+def _refuse_c_name_clashes(table: VariableTable):
+    seen = {}
+    for var in table.variables:
+        other = seen.setdefault(var.c_name, var)
+        if other is not var:
+            raise ModelError(f"{table.model.name}: the variables {other.name!r} and {var.name!r} "
+                             f"both become {var.c_name} in the generated C; rename one")
 
 
 def _derivative_unit(unit: str) -> str:
     """Unit of der(x) from the unit of x ("rad" -> "rad/s", "rad/s" -> "rad/s2")."""
-    import re
     if not unit:
         return "1/s"
     num, sep, den = unit.partition("/")

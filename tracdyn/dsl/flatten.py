@@ -19,7 +19,8 @@ import sympy
 from .component import Component, Connector, Registry
 from .declarations import Causality, VarInfo, declarations_of
 from .errors import ModelError
-from .symbolic import Check, Connect, Eq, Sample, When
+from .functions import tame
+from .symbolic import Assign, Check, Connect, Eq, Reinit, Sample, When, crossing
 
 
 @dataclass
@@ -103,8 +104,6 @@ def flatten(root: Component, causality: dict[str, str | None] | None = None,
 # ---------------------------------------------------------------------------- helpers
 def _tame(equations, events, checks):
     """sympy's Max/Min become the cheap binary maximum/minimum everywhere."""
-    from .functions import tame
-    from .symbolic import Assign, Reinit, crossing
     for eq in equations:
         eq.lhs, eq.rhs = tame(eq.lhs), tame(eq.rhs)
     for item in events:

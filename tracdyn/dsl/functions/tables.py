@@ -1,9 +1,7 @@
-"""Functions for equations that sympy lacks: a PWM carrier and tabulated data.
-
-Each prints to a hand-written C helper of ``runtime/tdmath.h``; tables are
-emitted as static arrays in the generated model.c. All have derivatives, so
-they can appear in Jacobians.
-"""
+"""Tabulated functions: linear interpolation in y(x) and bilinear in z(x, y),
+constant beyond the ends. The data are emitted as static arrays of the
+generated model.c; the C helpers are ``td_interp1``/``td_interp2`` of
+``runtime/tdmath.h``."""
 from __future__ import annotations
 
 import bisect
@@ -11,51 +9,24 @@ import bisect
 import numpy as np
 import sympy
 
-
-class triangle(sympy.Function):
-    """Symmetric triangular wave of period 1 and amplitude 1:
-    ``triangle(0) = -1``, ``triangle(1/2) = +1``; a PWM carrier of frequency f
-    is ``triangle(f * time)``."""
-
-    nargs = 1
-
-    @classmethod
-    def eval(cls, x):
-        if x.is_Number:
-            frac = float(x) - np.floor(float(x))
-            return sympy.Float(4 * frac - 1 if frac < 0.5 else 3 - 4 * frac)
-        return None
-
-    def fdiff(self, argindex=1):
-        return triangle_slope(self.args[0])
+from .base import EquationFunction
 
 
-class triangle_slope(sympy.Function):
-    """Derivative of ``triangle``: +4 on the rising half period, -4 on the
-    falling one."""
-
-    nargs = 1
-
-    @classmethod
-    def eval(cls, x):
-        if x.is_Number:
-            frac = float(x) - np.floor(float(x))
-            return sympy.Integer(4 if frac < 0.5 else -4)
-        return None
-
-    def fdiff(self, argindex=1):
-        return sympy.Integer(0)
-
-
-class _Table(sympy.Function):
-    """Base of tabulated functions (linear interpolation, constant beyond the
-    ends). Subclasses carry the data as class attributes."""
+class _Table(EquationFunction):
+    """Base of tabulated functions. Subclasses carry the data as class attributes."""
 
     table_name = ""
     xs: tuple = ()
     ys: tuple = ()
     zs: tuple = ()           # 2-D tables: row-major z[ix][iy]
     derivative = None        # 0: the value, 1: d/dx, 2: d/dy
+
+    def c_declarations(self):
+        name = f"TD_TABLE_{self.table_name}"
+        data = [("x", self.xs), ("y", self.ys)] + ([("z", self.zs)] if self.zs else [])
+        return {name: [f"static const double {name}_{suffix}[{len(values)}] = "
+                       f"{{{', '.join(repr(float(v)) for v in values)}}};"
+                       for suffix, values in data]}
 
 
 def _locate(grid, x):
@@ -74,7 +45,7 @@ def _interp1(xs, ys, x, derivative=0):
 
 
 def _interp2(xs, ys, zs, x, y, derivative=0):
-    nx, ny = len(xs), len(ys)
+    ny = len(ys)
     i, j = _locate(xs, x), _locate(ys, y)
     xc, yc = min(max(x, xs[0]), xs[-1]), min(max(y, ys[0]), ys[-1])
     u = (xc - xs[i]) / (xs[i + 1] - xs[i])
@@ -96,31 +67,37 @@ class Table1DBase(_Table):
     nargs = 1
 
     @classmethod
-    def eval(cls, x):
-        if x.is_Number:
-            return sympy.Float(_interp1(cls.xs, cls.ys, float(x), cls.derivative))
-        return None
+    def numeric(cls, x):
+        return _interp1(cls.xs, cls.ys, float(x), cls.derivative or 0)
 
     def fdiff(self, argindex=1):
         if self.derivative:
             return sympy.Integer(0)
         return _table_class(type(self), 1)(self.args[0])
 
+    def c_code(self, printer):
+        (x,) = self.c_args(printer)
+        name = f"TD_TABLE_{self.table_name}"
+        return f"td_interp1({x}, {name}_x, {name}_y, {len(self.xs)}, {self.derivative})"
+
 
 class Table2DBase(_Table):
     nargs = 2
 
     @classmethod
-    def eval(cls, x, y):
-        if x.is_Number and y.is_Number:
-            return sympy.Float(_interp2(cls.xs, cls.ys, cls.zs, float(x), float(y),
-                                        cls.derivative))
-        return None
+    def numeric(cls, x, y):
+        return _interp2(cls.xs, cls.ys, cls.zs, float(x), float(y), cls.derivative or 0)
 
     def fdiff(self, argindex=1):
         if self.derivative:
             return sympy.Integer(0)         # piecewise-bilinear: second derivatives ignored
         return _table_class(type(self), argindex)(*self.args)
+
+    def c_code(self, printer):
+        x, y = self.c_args(printer)
+        name = f"TD_TABLE_{self.table_name}"
+        return (f"td_interp2({x}, {y}, {name}_x, {len(self.xs)}, {name}_y, {len(self.ys)}, "
+                f"{name}_z, {self.derivative})")
 
 
 _CLASSES: dict = {}
@@ -172,58 +149,14 @@ def table2d(name: str, xs, ys, zs):
     return cls
 
 
-class maximum(sympy.Function):
-    """max(a, b) without sympy's symbolic comparisons of the arguments (which
-    make Max/Min very slow in large expressions); prints to C's fmax."""
-
-    nargs = 2
-
-    @classmethod
-    def eval(cls, a, b):
-        if a.is_Number and b.is_Number:
-            return a if a >= b else b
-        if a == b:
-            return a
-        return None
-
-    def fdiff(self, argindex=1):
-        a, b = self.args
-        first = sympy.Piecewise((1, a >= b), (0, True))
-        return first if argindex == 1 else 1 - first
-
-
-class minimum(sympy.Function):
-    """min(a, b), see ``maximum``; prints to C's fmin."""
-
-    nargs = 2
-
-    @classmethod
-    def eval(cls, a, b):
-        if a.is_Number and b.is_Number:
-            return a if a <= b else b
-        if a == b:
-            return a
-        return None
-
-    def fdiff(self, argindex=1):
-        a, b = self.args
-        first = sympy.Piecewise((1, a <= b), (0, True))
-        return first if argindex == 1 else 1 - first
-
-
-def _fold(cls, args):
-    out = args[0]
-    for a in args[1:]:
-        out = cls(out, a)
-    return out
-
-
-def tame(expr):
-    """Replace sympy's Max/Min (any number of arguments) by the binary
-    ``maximum``/``minimum`` before the model is processed."""
-    expr = sympy.sympify(expr)
-    if not expr.has(sympy.Max, sympy.Min):
-        return expr
-    return expr.replace(lambda e: isinstance(e, (sympy.Max, sympy.Min)),
-                        lambda e: _fold(maximum if isinstance(e, sympy.Max) else minimum,
-                                        [tame(a) for a in e.args]))
+def lagrange_weights(x, nodes):
+    """Lagrange basis polynomials of ``nodes`` at x: exactly 1 and 0 at the
+    nodes (interpolation between the columns of a table; expressions)."""
+    weights = []
+    for j, xj in enumerate(nodes):
+        w = sympy.Integer(1)
+        for m, xm in enumerate(nodes):
+            if m != j:
+                w *= (x - xm) / sympy.nsimplify(xj - xm)
+        weights.append(w)
+    return weights
