@@ -2,6 +2,7 @@
 units, and ModelStructure dependencies derived from the expressions."""
 import subprocess
 import xml.etree.ElementTree as ET
+import zipfile
 
 import pytest
 import sympy
@@ -11,9 +12,9 @@ from components.rotational.spring_damper import SpringDamper
 from conftest import SHIPPED
 from tracdyn.builder import generate_sources
 from tracdyn.codegen import units
-from tracdyn.codegen.c_code import CodeWriter, ModelPrinter
+from tracdyn.codegen.c_code import CodeWriter, ModelPrinter, config_h
 from tracdyn.codegen.variables import build_table
-from tracdyn.dsl import ModelError, compile_model, fmu
+from tracdyn.dsl import Component, Eq, ModelError, Output, Variable, compile_model, der, fmu
 
 
 def test_emitted_c_of_an_inertia():
@@ -21,9 +22,8 @@ def test_emitted_c_of_an_inertia():
     model = compile_model(export)
     table = build_table(model, export)
     w = CodeWriter(model, table)
-    vr = {v.name: v.vr for v in table.variables}
     d = model.derivatives[model.states[1]]
-    assert w.c(d) == f"(R_({vr['flange_a.tau']}) + R_({vr['flange_b.tau']}))/R_({vr['J']})"
+    assert w.c(d) == "(R_(vr_flange_a_tau) + R_(vr_flange_b_tau))/R_(vr_J)"
     lines = w.assignments(["y"], [sympy.sin(model.states[0]) ** 2 + sympy.sin(model.states[0])])
     assert lines[0].strip().startswith("const double t_0 = sin(R_(")
     assert lines[-1].strip() == "y = pow(t_0, 2) + t_0;"
@@ -35,9 +35,37 @@ def test_unmapped_symbol_is_refused_before_c_is_written():
         printer.doprint(sympy.Symbol("ghost") + 1)
 
 
+def test_config_h_names_every_value_reference():
+    export = fmu(Inertia, flange_a="torque_to_angle", flange_b="torque_to_angle")
+    model = compile_model(export)
+    table = build_table(model, export)
+    text = config_h(model, table, "{test}", "inertia.py")
+    for v in table.variables:
+        assert f"    {v.c_name} = {v.vr}," in text
+    assert "vr_flange_a_tau = " in text and "vr_der_w = " in text
+
+
+class DerivativeNameClash(Component):
+    x = Variable(0.0)
+    der_x = Output()
+
+    def equations(self):
+        return [Eq(der(self.x), 1.0), Eq(self.der_x, self.x)]
+
+
+def test_clashing_c_names_are_refused():
+    export = fmu(DerivativeNameClash)
+    with pytest.raises(ModelError, match=r"DerivativeNameClash: the variables 'der_x' and "
+                                         r"'der\(x\)' both become vr_der_x"):
+        build_table(compile_model(export), export)
+
+
 @pytest.mark.parametrize("name", sorted(SHIPPED))
-def test_generated_code_compiles_without_warnings(name, tmp_path):
-    c_files, _ = generate_sources(SHIPPED[name], tmp_path, "{test}")
+def test_generated_code_compiles_without_warnings(name, shipped_fmus, tmp_path):
+    with zipfile.ZipFile(shipped_fmus[name]) as archive:
+        for member in archive.namelist():
+            if member.startswith("sources/"):
+                (tmp_path / member[len("sources/"):]).write_bytes(archive.read(member))
     proc = subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror",
                            "-fsyntax-only", "-I", str(tmp_path), str(tmp_path / "model.c")],
                           capture_output=True, text=True)
@@ -83,7 +111,7 @@ def test_spring_torque_depends_on_exactly_the_four_motion_inputs(tmp_path):
     assert deps("Outputs") == {"flange_a.tau": expected, "flange_b.tau": expected}
 
 
-def test_undamped_spring_torque_does_not_depend_on_speeds(tmp_path):
+def test_undamped_spring_torque_still_depends_on_the_speeds(tmp_path):
     deps = _structure(tmp_path, fmu(SpringDamper, modifiers={"d": 0.0},
                                     flange_a="angle_to_torque", flange_b="angle_to_torque"))
     # d is a parameter, so the dependency on the speeds stays (d may be set later)

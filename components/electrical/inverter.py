@@ -17,6 +17,9 @@ NATURAL, REGULAR = 0, 1
 NEVER = 1e100          # sample offset (s) that switches the carrier samples off
 TIE = 1e-12            # relative tilt of the modulating signal against the carrier
 
+if_switching = if_equal("if_switching", SWITCHING)
+"""if_switching(mode, a, b): a in switching mode, else b."""
+
 
 def _modulation_functions():
     """zero_sequence(w1, w2, w3, k) and modulating(w1, w2, w3, k) = clip1(w1 + u0)
@@ -152,7 +155,7 @@ class Inverter(Component):
         return self.U_dc / 2
 
     def _by_mode(self, switching, averaged):
-        return if_equal(self.mode, SWITCHING, switching, averaged)
+        return if_switching(self.mode, switching, averaged)
 
     def _legs(self):
         return (("a", self.v_a, self.q_a, self.t_on_a, self.t_off_a, self.n_sw_a, self.s_a,

@@ -1,6 +1,7 @@
 /* tdmath.h -- math helpers for generated model code.
  * Hand-written runtime, shared by every model; generated code calls these
- * where C has no equivalent (tracdyn.dsl.functions prints to them). */
+ * where C has no equivalent (the carrier of tracdyn/dsl/functions/pwm.py and
+ * the tables of tracdyn/dsl/functions/tables.py print to them). */
 #ifndef TRACDYN_TDMATH_H
 #define TRACDYN_TDMATH_H
 

@@ -6,25 +6,32 @@ import sympy
 from .base import EquationFunction
 
 
-class if_equal(EquationFunction):
-    """``a`` where k == j, else ``b``: an exact selection (sympy would
-    otherwise expand ``(2 - k) a + (k - 1) b`` and round); one C conditional."""
+class _IfEqual(EquationFunction):
+    """``a`` where k == value, else ``b`` (see ``if_equal``)."""
 
-    nargs = 4
+    nargs = 3
     evaluate_numbers = False
+    value = 0
 
     @classmethod
-    def numeric(cls, k, j, a, b):
-        return a if k == j else b
+    def numeric(cls, k, a, b):
+        return a if k == cls.value else b
 
     def fdiff(self, argindex=1):
-        k, j = self.args[:2]
-        return {1: sympy.Integer(0), 2: sympy.Integer(0), 3: if_equal(k, j, 1, 0),
-                4: if_equal(k, j, 0, 1)}[argindex]
+        k = self.args[0]
+        return {1: sympy.Integer(0), 2: type(self)(k, 1, 0), 3: type(self)(k, 0, 1)}[argindex]
 
     def c_code(self, printer):
-        k, j, a, b = self.c_args(printer)
-        return f"(({k}) == {j} ? ({a}) : ({b}))"
+        k, a, b = self.c_args(printer)
+        return f"(({k}) == {self.value} ? ({a}) : ({b}))"
+
+
+def if_equal(name: str, value: int):
+    """A function ``name(k, a, b)``: ``a`` where the integer k equals ``value``,
+    else ``b``. An exact selection (sympy would otherwise expand
+    ``(2 - k) a + (k - 1) b`` and round), one C conditional:
+    ``if_switching = if_equal("if_switching", SWITCHING)``."""
+    return type(name, (_IfEqual,), {"value": int(value)})
 
 
 def select(k, options):
