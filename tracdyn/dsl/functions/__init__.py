@@ -11,7 +11,7 @@ derivative, its numeric value and its C (the protocol: ``base.EquationFunction``
 * ``opaque``: a function given by an expression that stays one node;
 * ``numeric``: fast float evaluation of expressions with these functions.
 """
-from .base import EquationFunction
+from .base import EquationFunction, Indicator
 from .limits import (above, at_least, clip1, inside1, is_max3, max3, maximum, minimum, norm2,
                      norm2_ratio, smooth_positive, tame)
 from .numeric import numeric_function, numeric_namespace
@@ -21,7 +21,7 @@ from .selection import if_equal, select
 from .tables import Table1DBase, Table2DBase, lagrange_weights, table1d, table2d
 
 __all__ = [
-    "EquationFunction", "Table1DBase", "Table2DBase", "above", "at_least", "clip1", "compared",
+    "EquationFunction", "Indicator", "Table1DBase", "Table2DBase", "above", "at_least", "clip1", "compared",
     "if_equal", "inside1", "is_max3", "lagrange_weights", "latched", "leg_state", "max3",
     "maximum", "minimum", "norm2", "norm2_ratio", "numeric_function", "numeric_namespace",
     "opaque", "positive", "select", "smooth_positive", "table1d", "table2d", "tame",

@@ -50,3 +50,14 @@ class EquationFunction(sympy.Function):
     def c_args(self, printer) -> list[str]:
         """The arguments, printed."""
         return [printer._print(a) for a in self.args]
+
+
+class Indicator(EquationFunction):
+    """A function whose derivative is taken as 0: an indicator (1 where a
+    condition holds, else 0), a switch state, or a derivative whose own
+    derivative the Jacobians never need. Unevaluated at numbers."""
+
+    evaluate_numbers = False
+
+    def fdiff(self, argindex=1):
+        return sympy.Integer(0)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import sympy
 from sympy import sqrt
 
-from .base import EquationFunction
+from .base import EquationFunction, Indicator
 
 
 class maximum(EquationFunction):
@@ -105,18 +105,14 @@ class clip1(EquationFunction):
         return f"fmin(1.0, fmax(-1.0, {self.c_args(printer)[0]}))"
 
 
-class inside1(EquationFunction):
+class inside1(Indicator):
     """Derivative of clip1: 1 for |x| < 1, else 0."""
 
     nargs = 1
-    evaluate_numbers = False
 
     @classmethod
     def numeric(cls, x):
         return 1.0 if abs(x) < 1 else 0.0
-
-    def fdiff(self, argindex=1):
-        return sympy.Integer(0)
 
     def c_code(self, printer):
         return f"(fabs({self.c_args(printer)[0]}) < 1.0 ? 1.0 : 0.0)"
@@ -142,18 +138,14 @@ class max3(EquationFunction):
         return f"fmax({a}, fmax({b}, {c}))"
 
 
-class is_max3(EquationFunction):
+class is_max3(Indicator):
     """Derivative of max3 by its first argument: 1 where that one is the largest."""
 
     nargs = 3
-    evaluate_numbers = False
 
     @classmethod
     def numeric(cls, a, b, c):
         return 1.0 if a >= b and a >= c else 0.0
-
-    def fdiff(self, argindex=1):
-        return sympy.Integer(0)
 
     def c_code(self, printer):
         a, b, c = self.c_args(printer)
@@ -178,18 +170,14 @@ class at_least(EquationFunction):
         return f"fmax({x}, {lo})"
 
 
-class above(EquationFunction):
+class above(Indicator):
     """1 where x > lo, else 0 (derivative of at_least)."""
 
     nargs = 2
-    evaluate_numbers = False
 
     @classmethod
     def numeric(cls, x, lo):
         return 1.0 if x > lo else 0.0
-
-    def fdiff(self, argindex=1):
-        return sympy.Integer(0)
 
     def c_code(self, printer):
         x, lo = self.c_args(printer)
@@ -221,19 +209,16 @@ class norm2(EquationFunction):
         return f"hypot({a}, {b})"
 
 
-class norm2_ratio(EquationFunction):
-    """a / sqrt(a^2 + b^2), 0 at the origin."""
+class norm2_ratio(Indicator):
+    """a / sqrt(a^2 + b^2), 0 at the origin (the derivative of norm2; its own
+    derivative is not needed)."""
 
     nargs = 2
-    evaluate_numbers = False
 
     @classmethod
     def numeric(cls, a, b):
         r = (a * a + b * b) ** 0.5
         return a / r if r > 0 else 0.0
-
-    def fdiff(self, argindex=1):
-        return sympy.Integer(0)     # second derivatives are not needed
 
     def c_code(self, printer):
         a, b = self.c_args(printer)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import sympy
 
-from .base import EquationFunction
+from .base import EquationFunction, Indicator
 
 
 class triangle(EquationFunction):
@@ -55,37 +55,29 @@ class triangle_slope(EquationFunction):
         return f"td_triangle_slope({self.c_args(printer)[0]})"
 
 
-class leg_state(EquationFunction):
+class leg_state(Indicator):
     """Switch state of a leg: the discrete state ``q`` once it is known (0 or
     1), before that (q = -1) the comparison ``z > 0`` itself."""
 
     nargs = 2
-    evaluate_numbers = False
 
     @classmethod
     def numeric(cls, q, z):
         return q if q >= 0 else (1.0 if z > 0 else 0.0)
-
-    def fdiff(self, argindex=1):
-        return sympy.Integer(0)
 
     def c_code(self, printer):
         q, z = self.c_args(printer)
         return f"(({q}) >= 0.0 ? ({q}) : (({z}) > 0.0 ? 1.0 : 0.0))"
 
 
-class positive(EquationFunction):
+class positive(Indicator):
     """1 where z > 0, else 0."""
 
     nargs = 1
-    evaluate_numbers = False
 
     @classmethod
     def numeric(cls, z):
         return 1.0 if z > 0 else 0.0
-
-    def fdiff(self, argindex=1):
-        return sympy.Integer(0)
 
     def c_code(self, printer):
         return f"(({self.c_args(printer)[0]}) > 0.0 ? 1.0 : 0.0)"
@@ -114,18 +106,14 @@ class compared(EquationFunction):
         return f"(({sampling}) == 1 && fabs({vs}) <= 1.0 ? ({vs}) : ({v}))"
 
 
-class latched(EquationFunction):
+class latched(Indicator):
     """1 where ``compared`` takes the latched value, else 0."""
 
     nargs = 2
-    evaluate_numbers = False
 
     @classmethod
     def numeric(cls, sampling, vs):
         return 1.0 if sampling == 1 and abs(vs) <= 1 else 0.0
-
-    def fdiff(self, argindex=1):
-        return sympy.Integer(0)
 
     def c_code(self, printer):
         sampling, vs = self.c_args(printer)
