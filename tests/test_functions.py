@@ -1,4 +1,5 @@
-"""DSL functions with C helpers: tables, the PWM carrier, integer-selected laws."""
+"""Functions of equations: the protocol (derivative, numeric value, C), tables,
+the PWM carrier, integer-selected laws."""
 import math
 
 import numpy as np
@@ -6,8 +7,10 @@ import pytest
 import sympy
 
 from fmutools import Instance
+from tracdyn.codegen.c_code import ModelPrinter
 from tracdyn.dsl import Component, Eq, Output, Parameter, Variable, der, fmu, time
-from tracdyn.dsl.functions import table1d, table2d, triangle
+from tracdyn.dsl.functions import (EquationFunction, clip1, maximum, numeric_function, opaque,
+                                   table1d, table2d, triangle, triangle_slope)
 
 C11 = table2d("c11_test", [0.1, 0.5, 1.0], [0.0, 0.25], [[2.51, 3.31], [2.88, 3.62], [3.40, 4.12]])
 SAT = table1d("saturation_test", [0.0, 1.0, 2.0, 4.0], [0.0, 1.0, 1.5, 1.75])
@@ -20,6 +23,49 @@ def test_table_values_and_derivatives_in_python():
     assert float(sympy.diff(C11(x, y), x).subs({x: 0.3, y: 0.0})) == pytest.approx(0.37 / 0.4)
     assert float(sympy.diff(SAT(x), x).subs(x, 3.0)) == pytest.approx(0.125)
     assert float(triangle(0.25)) == pytest.approx(0.0) and float(triangle(0.5)) == 1.0
+
+
+class twice(EquationFunction):
+    """A function the printer and the numeric evaluation have never heard of."""
+
+    nargs = 1
+
+    @classmethod
+    def numeric(cls, x):
+        return 2.0 * x
+
+    def fdiff(self, argindex=1):
+        return sympy.Integer(2)
+
+    def c_code(self, printer):
+        return f"(2.0*({self.c_args(printer)[0]}))"
+
+
+def test_a_new_function_needs_nothing_but_its_own_class():
+    x = sympy.Symbol("x")
+    assert ModelPrinter({x: "X"}, "Tiny").doprint(twice(x) + 1) == "(2.0*(X)) + 1"
+    assert numeric_function([x], [twice(x) + 1, sympy.diff(twice(x), x)])(3.0) == [7.0, 2.0]
+    assert twice(1.5) == 3.0                                    # sympy eval at numbers
+
+
+@pytest.mark.parametrize("fn, args", [(triangle, (0.3,)), (triangle, (1.8,)),
+                                      (triangle_slope, (0.7,)), (maximum, (1.0, -2.0)),
+                                      (SAT, (2.5,)), (C11, (0.7, 0.2))])
+def test_the_numeric_value_is_the_value_at_numbers(fn, args):
+    x = [sympy.Symbol(f"x{k}") for k in range(len(args))]
+    assert float(fn(*args)) == fn.numeric(*args)
+    assert numeric_function(x, [fn(*x)])(*args) == [fn.numeric(*args)]
+
+
+def test_an_opaque_function_is_one_node_with_the_value_of_its_definition():
+    a, b = sympy.symbols("a b", real=True)
+    f = opaque("clipped_sum", (a, b), clip1(a + b))
+    x, y = sympy.symbols("x y")
+    assert isinstance(f(0.5, 1.0), f)                           # unevaluated at numbers
+    assert f.numeric(0.5, 1.0) == 1.0 and f.numeric(0.25, -0.5) == -0.25
+    assert sympy.diff(f(x, y), x).func.__name__ == "clipped_sum_d1"
+    assert ModelPrinter({x: "X", y: "Y"}, "Tiny").doprint(f(x, y)) == \
+        "(fmin(1.0, fmax(-1.0, X + Y)))"
 
 
 class Tabulated(Component):
