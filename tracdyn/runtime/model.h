@@ -99,7 +99,8 @@ typedef struct TdInstance TdInstance;
 TdModelData *td_model_data(TdInstance *inst);   /* provided by the runtime */
 
 /* Accessors for generated code (`inst` is the first parameter of every
- * generated function).                                                     */
+ * generated function); vr is a value reference, named in generated code by
+ * the enum of config.h: R_(vr_flange_a_tau).                               */
 #define R_(vr)  (td_model_data(inst)->r[(vr)])
 #define I_(vr)  (td_model_data(inst)->i[(vr)])
 #define B_(vr)  (td_model_data(inst)->b[(vr)])
