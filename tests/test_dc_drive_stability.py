@@ -10,13 +10,13 @@ import math
 import numpy as np
 import pytest
 
-from fmutools import Instance
 from experiments.dc_drive_stability import fmu_drive
 from experiments.dc_drive_stability.model import (MODE_NAMES, Params, Readings, UndampedMode,
                                                   boundaries, energy_boundary, eq13_as_printed,
                                                   exact_boundary, exact_modes, k2_geometric,
                                                   k_em_of, p_equil, region, rigid_limit,
                                                   state_matrix, undamped_modes)
+from tracdyn.instance import FmuInstance
 
 PAR = Params()
 
@@ -165,7 +165,7 @@ def test_energy_balance_boundary_agrees_with_the_exact_one_at_table_1():
 def test_adhesion_slope_fmu_gives_the_linear_rail_torque(shipped_fmus):
     """Torque on the wheel tau = tau0 + eta (w - w0) (the exported flow is the
     torque on the neighbour)."""
-    inst = Instance(shipped_fmus["AdhesionSlope"])
+    inst = FmuInstance(shipped_fmus["AdhesionSlope"])
     try:
         inst.initialize(eta=7.5e3, w0=2.0, tau0=-3.0e3)
         for w in (-1.0, 2.0, 5.5):
@@ -177,7 +177,7 @@ def test_adhesion_slope_fmu_gives_the_linear_rail_torque(shipped_fmus):
 
 
 def test_inline_adhesion_slope_passes_the_motion_and_adds_its_torque(shipped_fmus):
-    inst = Instance(shipped_fmus["AdhesionSlopeInline"])
+    inst = FmuInstance(shipped_fmus["AdhesionSlopeInline"])
     try:
         inst.initialize(eta=-4.0)
         inst.set(**{"flange_a.w": 3.0, "flange_a.phi": 0.25, "flange_b.tau": 1234.0})

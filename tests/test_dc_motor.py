@@ -11,8 +11,8 @@ import pytest
 from scipy.integrate import simpson
 from scipy.optimize import brentq, curve_fit
 
-from fmutools import FMICallException, Instance, refusal
 from tracdyn.analysis.signals import fit_damped_sine
+from tracdyn.instance import FMICallException, FmuInstance, refusal
 
 TIGHT = {"solver.rtol": 1e-10, "solver.atol": 1e-10}
 
@@ -20,7 +20,7 @@ TIGHT = {"solver.rtol": 1e-10, "solver.atol": 1e-10}
 def run(path, stop, step, outputs, inputs=None, **start):
     """Simulate from the start values ``start`` with tight solver tolerances;
     returns (t, {name: array})."""
-    inst = Instance(path)
+    inst = FmuInstance(path)
     try:
         inst.initialize(**{**TIGHT, **start})
         t, y = inst.run(stop, step, outputs, inputs)
@@ -50,7 +50,7 @@ def test_dc_motor_settles_on_the_torque_speed_line(shipped_fmus, params, load):
 
 
 def test_dc_motor_calculated_parameters(shipped_fmus):
-    inst = Instance(shipped_fmus["DCMotor"])
+    inst = FmuInstance(shipped_fmus["DCMotor"])
     try:
         inst.initialize(R=0.2, L=4e-3, k_v=12.0, J=30.0)
         tau_e, p, tau_m = inst.get("tau_e", "p", "tau_m")
@@ -113,7 +113,7 @@ LAG = {"tau_e": 0.02, "p": 5000.0, "k_v": 40.0, "J": 3.0}
 
 
 def test_lag_form_calculates_R_and_L(shipped_fmus):
-    inst = Instance(shipped_fmus["DCMotorLag"])
+    inst = FmuInstance(shipped_fmus["DCMotorLag"])
     try:
         inst.initialize(**LAG)
         R, L, tau_m = inst.get("R", "L", "tau_m")

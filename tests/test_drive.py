@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from fmutools import Instance
+from tracdyn.instance import FmuInstance
 
 W = 100.0            # rad/s, below base speed (157 rad/s)
 M_DEMAND = 8000.0    # N.m
@@ -16,7 +16,7 @@ HUGE_J = {"J": 1e6}  # the rotor inertia holds the speed constant
 
 def run_drive(path, mode=1, w=W, demand=M_DEMAND, settle=0.3, record=0.2, step=5e-5,
               outputs=("M", "i_1q", "i_1d", "f1", "psi_r", "w"), extra=None):
-    inst = Instance(path)
+    inst = FmuInstance(path)
     try:
         inst.initialize(**HUGE_J, **{"machine.w": w, "mode": mode}, **(extra or {}))
         inst.set(M_ref=demand)
@@ -50,7 +50,7 @@ def test_averaged_mode_mean_torque_equals_switching_mode(drive):
 def test_torque_step_settles_within_the_current_loop_bandwidth(drive):
     """Documented in VectorControl: 80 Hz current loop, settling to 5 % within
     3 / w_c + 1.5 T_s = 7 ms."""
-    inst = Instance(drive)
+    inst = FmuInstance(drive)
     try:
         inst.initialize(**HUGE_J, **{"machine.w": W, "mode": 2})
         inst.run(0.3, 1e-4, ["M"])

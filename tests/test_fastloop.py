@@ -13,7 +13,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from fmutools import Instance
+from tracdyn.instance import FmuInstance
 from tracdyn.master import fastloop
 from tracdyn.master.fastloop import FastLoop, FastLoopUnavailable, SlaveSpec
 
@@ -56,7 +56,7 @@ class Chain:
         for i, kind in enumerate(kinds):
             desc = INERTIA if kind == "I" else SPRING
             path = fmus["Inertia" if kind == "I" else "SpringDamper"]
-            inst = Instance(path, f"{prefix}{i}{kind}")
+            inst = FmuInstance(path, f"{prefix}{i}{kind}")
             inst.initialize(start=start, **solver, **params[i])
             self.insts.append(inst)
             if kind == "I":
@@ -166,7 +166,7 @@ def py_run(chain, signals, t0, h, n_steps, algorithm, order=None, ext_values=Non
 
 def test_value_references(shipped_fmus):
     for name, desc in (("Inertia", INERTIA), ("SpringDamper", SPRING)):
-        inst = Instance(shipped_fmus[name])
+        inst = FmuInstance(shipped_fmus[name])
         try:
             for n in desc["in"]:
                 assert inst.vars[n].causality == "input"

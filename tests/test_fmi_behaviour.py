@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from fmutools import FMICallException, Instance, refusal
+from tracdyn.instance import FMICallException, FmuInstance, refusal
 
 START = {"inertia1.w": 10.0, "shaft.d": 20.0}
 
@@ -22,7 +22,7 @@ def run_steps(inst, t0, n, h, names):
 
 def test_get_set_fmu_state_replays_exactly(shipped_fmus):
     names = ["flange_a.w", "flange_b.w", "shaft.tau"]
-    inst = Instance(shipped_fmus["TwoMassShaft"])
+    inst = FmuInstance(shipped_fmus["TwoMassShaft"])
     try:
         inst.initialize(**START)
         inst.set(**{"flange_a.tau": 100.0})
@@ -40,8 +40,8 @@ def test_get_set_fmu_state_replays_exactly(shipped_fmus):
 
 def test_serialized_state_restores_into_a_fresh_instance(shipped_fmus):
     names = ["flange_a.w", "flange_b.w", "shaft.tau"]
-    a = Instance(shipped_fmus["TwoMassShaft"], name="a")
-    b = Instance(shipped_fmus["TwoMassShaft"], name="b")
+    a = FmuInstance(shipped_fmus["TwoMassShaft"], name="a")
+    b = FmuInstance(shipped_fmus["TwoMassShaft"], name="b")
     try:
         a.initialize(**START)
         _, t = run_steps(a, 0.0, 11, 1e-4, names)
@@ -66,7 +66,7 @@ def test_serialized_state_restores_into_a_fresh_instance(shipped_fmus):
 
 
 def test_directional_derivatives_agree_with_finite_differences(shipped_fmus):
-    inst = Instance(shipped_fmus["SpringDamper"])
+    inst = FmuInstance(shipped_fmus["SpringDamper"])
     try:
         inst.initialize(c=2.0e5, d=35.0)
         base = {"flange_a.phi": 0.1, "flange_a.w": 2.0, "flange_b.phi": 0.13, "flange_b.w": -1.0}
@@ -101,7 +101,7 @@ def test_state_directional_derivatives_match_finite_differences(shipped_fmus):
             "shaft.c": 1e5, "shaft.d": 40.0}
 
     def derivatives(values, jacobian=False):
-        inst = Instance(path)
+        inst = FmuInstance(path)
         try:
             inst.slave.setupExperiment(startTime=0.0)
             inst.set(**values)
@@ -127,7 +127,7 @@ def test_state_directional_derivatives_match_finite_differences(shipped_fmus):
 # ------------------------------------------------------------------ refusals
 @pytest.fixture
 def inertia(shipped_fmus):
-    inst = Instance(shipped_fmus["Inertia"])
+    inst = FmuInstance(shipped_fmus["Inertia"])
     yield inst
     inst.close()
 

@@ -11,7 +11,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from conftest import SHIPPED
-from fmutools import Instance
+from tracdyn.instance import FmuInstance
 
 NAMES = sorted(SHIPPED)
 
@@ -32,7 +32,7 @@ def observed(md):
 
 def fmpy_run(path, md, steps=50):
     h = float(md.defaultExperiment.stepSize)
-    inst = Instance(path)
+    inst = FmuInstance(path)
     try:
         inst.initialize(**input_values(md))
         _, y = inst.run(steps * h, h, observed(md))

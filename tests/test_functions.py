@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 import sympy
 
-from fmutools import Instance
 from tracdyn.dsl import Component, Eq, Output, Parameter, Variable, der, fmu, time
 from tracdyn.dsl.functions import table1d, table2d, triangle
+from tracdyn.instance import FmuInstance
 
 C11 = table2d("c11_test", [0.1, 0.5, 1.0], [0.0, 0.25], [[2.51, 3.31], [2.88, 3.62], [3.40, 4.12]])
 SAT = table1d("saturation_test", [0.0, 1.0, 2.0, 4.0], [0.0, 1.0, 1.5, 1.75])
@@ -41,7 +41,7 @@ class Tabulated(Component):
 
 def test_tables_carrier_and_laws_in_an_fmu(build_test_fmu):
     path = build_test_fmu(fmu(Tabulated, rtol=1e-10, atol=1e-12))
-    inst = Instance(path)
+    inst = FmuInstance(path)
     try:
         inst.initialize(law=2)
         t, y = inst.run(0.013, 0.001, ["c11", "carrier", "selected", "x"])

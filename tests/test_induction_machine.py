@@ -9,8 +9,8 @@ from scipy.optimize import minimize_scalar
 
 from components.electrical.induction_machine import InductionMachine
 from components.electrical.three_phase_source import ThreePhaseSource
-from fmutools import Instance
 from tracdyn.dsl import Component, connect, fmu
+from tracdyn.instance import FmuInstance
 
 R1, R2, L1S, L2S, LH, P = 0.037, 0.029, 0.55e-3, 0.55e-3, 23e-3, 2
 U, F = 1780.0, 50.0
@@ -55,7 +55,7 @@ def machine_fmu(build_test_fmu):
 def run_at_slip(path, s, stop=0.06):
     i1, i2, psi1, psi2 = steady_state(s)
     w = (1 - s) * W1 / P
-    inst = Instance(path)
+    inst = FmuInstance(path)
     try:
         inst.initialize(**{"machine.psi1a": psi1.real, "machine.psi1b": psi1.imag,
                            "machine.psi2a": psi2.real, "machine.psi2b": psi2.imag,

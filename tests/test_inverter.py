@@ -23,8 +23,8 @@ from scipy.optimize import brentq
 from scipy.special import jv
 
 from components.electrical.inverter import Inverter
-from fmutools import FMICallException, Instance
 from tracdyn.dsl import Eq, Parameter, Variable, fmu, time
+from tracdyn.instance import FMICallException, FmuInstance
 
 U_DC = 2800.0
 F_PWM = 800.0
@@ -138,7 +138,7 @@ RECORD = [f"{p}_{x}" for p in ("t_on", "t_off", "n_sw", "q", "s") for x in LEGS]
 
 
 def simulate(path, stop, step, inputs=None, logging=False, **start):
-    inst = Instance(path)
+    inst = FmuInstance(path)
     try:
         if logging:                                 # count the event messages
             inst.slave.setDebugLogging(True, ["logEvents"])
@@ -227,7 +227,7 @@ def test_start_between_carrier_extremes(shipped_fmus):
     state of the comparison there and switch at the analytic instants."""
     t0 = 0.3e-3
     refs = {f"u_ref_{x}": v * U_DC / 2 for x, v in V_CONST.items()}
-    inst = Instance(shipped_fmus["Inverter"])
+    inst = FmuInstance(shipped_fmus["Inverter"])
     try:
         inst.initialize(start=t0, **refs)
         initial = inst.get("s_a", "s_b", "s_c", "u_aN", "u_bN")
@@ -252,7 +252,7 @@ def test_narrow_pulses_are_not_lost(shipped_fmus, step):
     the carrier extremes keep both of its edges in separate solver intervals."""
     v = 0.95
     refs = {"u_ref_a": v * U_DC / 2, "u_ref_b": -v * U_DC / 2, "u_ref_c": 0.0}
-    inst = Instance(shipped_fmus["Inverter"])
+    inst = FmuInstance(shipped_fmus["Inverter"])
     try:
         inst.initialize(**refs)
         n = int(round(20 * T_C / step))
@@ -479,7 +479,7 @@ def test_references_held_over_a_step(shipped_fmus, sampling, derivatives):
     switches exactly twice per carrier period."""
     step, periods = 50e-6, 80
     w1 = 2 * math.pi * F1
-    inst = Instance(shipped_fmus["Inverter"])
+    inst = FmuInstance(shipped_fmus["Inverter"])
     try:
         inst.initialize(sampling=sampling)
         vrs = [inst.vr(f"u_ref_{x}") for x in LEGS]
@@ -585,7 +585,7 @@ def test_dc_link_voltage_as_input(shipped_fmus):
 
 
 def test_dc_link_at_zero_and_negative(shipped_fmus):
-    inst = Instance(shipped_fmus["InverterDcInput"])
+    inst = FmuInstance(shipped_fmus["InverterDcInput"])
     try:
         inst.initialize(U_dc=0.0, u_ref_a=100.0, u_ref_b=-100.0, u_ref_c=0.0)
         for k in range(40):
@@ -603,7 +603,7 @@ def test_dc_link_at_zero_and_negative(shipped_fmus):
                                          ("f_pwm", -800.0), ("mode", 0), ("mode", 3),
                                          ("injection", -1), ("injection", 3)])
 def test_bad_parameters_are_refused_at_initialisation(shipped_fmus, name, value):
-    inst = Instance(shipped_fmus["Inverter"])
+    inst = FmuInstance(shipped_fmus["Inverter"])
     try:
         with pytest.raises(FMICallException):
             inst.initialize(**{name: value})

@@ -10,10 +10,10 @@ import scipy.linalg
 from components.interfaces import PartialTwoFlanges
 from components.rotational.inertia import Inertia
 from components.rotational.spring_damper import SpringDamper
-from fmutools import Instance, simulate
 from tracdyn.analysis.signals import fit_damped_sine
 from tracdyn.dsl import (Assign, Component, Discrete, Eq, Parameter, Reinit, Sample, Variable,
                          When, connect, der, fmu, time)
+from tracdyn.instance import FMICallException, FmuInstance, simulate
 
 J1, C, J2 = 2.1, 3.0e6, 78.0
 
@@ -128,9 +128,8 @@ def test_stiff_shaft_is_integrated_stably_and_accurately(build_test_fmu):
 def test_explicit_solver_with_too_large_a_step_fails_cleanly(build_test_fmu):
     """RK4 over a whole 1 ms step on the 2.4 kHz mode is unstable: the FMU
     must report it (error status and message), not return garbage or crash."""
-    from fmutools import FMICallException
     path = build_test_fmu(fmu(StiffRotor, rtol=1e-8, atol=1e-12))
-    inst = Instance(path)
+    inst = FmuInstance(path)
     try:
         inst.initialize(**{"solver.method": 1, "solver.h_fixed": 1e-3})
         with pytest.raises(FMICallException):
@@ -169,7 +168,7 @@ class ThresholdInertia(Component):
 @pytest.mark.parametrize("solver", ["rodas4", "rk4"])
 def test_state_event_is_located_at_the_analytic_time(build_test_fmu, solver):
     path = build_test_fmu(fmu(ThresholdInertia, event_tol=1e-12, h_fixed=1e-4))
-    inst = Instance(path)
+    inst = FmuInstance(path)
     try:
         inst.initialize(**{"solver.method": {"rodas4": 2, "rk4": 1}[solver]})
         t, y = inst.run(1.2, 0.01, ["t_hit", "hits", "w", "phi"])
@@ -186,7 +185,7 @@ def test_state_event_is_located_at_the_analytic_time(build_test_fmu, solver):
 
 def test_samples_fire_on_their_own_grid(build_test_fmu):
     path = build_test_fmu(fmu(ThresholdInertia, event_tol=1e-12))
-    inst = Instance(path)
+    inst = FmuInstance(path)
     try:
         inst.initialize(**{"phi_hit": 100.0})                  # no state event here
         t, y = inst.run(0.1, 0.01, ["samples", "latched"])

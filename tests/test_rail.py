@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from fmutools import FMICallException, Instance, refusal
+from tracdyn.instance import FMICallException, FmuInstance, refusal
 
 R_WHEEL = 0.575
 V_EPS = 0.1
@@ -25,7 +25,7 @@ def contact(shipped_fmus):
     made = []
 
     def make(name="WheelRailContact", **values):
-        inst = Instance(shipped_fmus[name])
+        inst = FmuInstance(shipped_fmus[name])
         made.append(inst)
         inst.initialize(**values)
         return inst
@@ -336,7 +336,7 @@ def train(shipped_fmus):
     made = []
 
     def make(name="TrainMass", **values):
-        inst = Instance(shipped_fmus[name])
+        inst = FmuInstance(shipped_fmus[name])
         made.append(inst)
         inst.initialize(**values)
         return inst

@@ -70,7 +70,7 @@ def build(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def test_exe(build):
+def runtime_tests_exe(build):
     exe = build / "test_runtime"
     compile_c([*CFLAGS, *includes("fixture"), *runtime_sources(),
                str(TESTS / "fixture" / "model.c"), str(TESTS / "harness.c"),
@@ -87,17 +87,17 @@ def shared_lib(build):
     return so
 
 
-def test_c_runtime_tests_pass(test_exe):
-    proc = run([str(test_exe)])
+def test_c_runtime_tests_pass(runtime_tests_exe):
+    proc = run([str(runtime_tests_exe)])
     assert proc.returncode == 0, "C runtime tests failed (see FAIL lines above)"
     assert "FAIL" not in proc.stdout
     assert ", 0 failed" in proc.stdout
 
 
-def test_state_continues_in_another_process(test_exe, build):
+def test_state_continues_in_another_process(runtime_tests_exe, build):
     state = build / "state.bin"
-    assert run([str(test_exe), "--write-state", str(state)]).returncode == 0
-    proc = run([str(test_exe), "--read-state", str(state)])
+    assert run([str(runtime_tests_exe), "--write-state", str(state)]).returncode == 0
+    proc = run([str(runtime_tests_exe), "--read-state", str(state)])
     assert proc.returncode == 0 and "PASS" in proc.stdout
 
 
@@ -163,64 +163,40 @@ def test_fmpy_validates_and_simulates(fixture_fmu):
     assert len(res) == 201 and err < 1e-7
 
 
-def test_fmpy_state_serialization(fixture_fmu, build):
+def test_fmpy_state_serialization(fixture_fmu):
     """A state serialized through FMPy continues identically in a new instance."""
     pytest.importorskip("fmpy")
-    from fmpy import extract, read_model_description
-    from fmpy.fmi1 import FMICallException, calloc, free
-    from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+    from tracdyn.instance import FMICallException, FmuInstance
 
-    md = read_model_description(str(fixture_fmu))
-    unzipped = extract(str(fixture_fmu), str(build / "unzipped"))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    messages = []
-
-    def logger(env, name, status, category, message):
-        messages.append(message.decode())
-
-    # Own callbacks without FMPy's logger proxy: the proxy library keeps one
-    # global Python logger, which other tests' instances may have replaced.
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-
-    def slave(name):
-        s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
-                      modelIdentifier="Fixture", instanceName=name)
-        s.instantiate(callbacks=callbacks, loggingOn=False)
-        return s
-
-    a = slave("a")
-    a.setupExperiment(startTime=0.0)
-    a.setReal([vr["phi1"]], [0.01])
-    a.enterInitializationMode()
-    a.exitInitializationMode()
-    t = 0.0
-    for _ in range(100):
-        a.doStep(t, 1e-3)
-        t += 1e-3
-    state = a.getFMUstate()
-    blob = a.serializeFMUstate(state)
-    t_state = t
-    expect = []
-    for _ in range(50):
-        a.doStep(t, 1e-3)
-        t += 1e-3
-        expect.append(a.getReal([vr["phi1"], vr["w2"]]))
-    b = slave("b")
-    b.setupExperiment(startTime=0.0)
-    b.setFMUstate(b.deSerializeFMUstate(blob))
-    t = t_state
-    got = []
-    for _ in range(50):
-        b.doStep(t, 1e-3)
-        t += 1e-3
-        got.append(b.getReal([vr["phi1"], vr["w2"]]))
-    assert got == expect
-    with pytest.raises(FMICallException):
-        b.deSerializeFMUstate(blob[:-8])
-    assert any("truncated" in m for m in messages), messages
-    for s in (a, b):
-        s.freeInstance()
+    a, b = FmuInstance(fixture_fmu, name="a"), FmuInstance(fixture_fmu, name="b")
+    try:
+        vr = [a.vr("phi1"), a.vr("w2")]
+        a.initialize(phi1=0.01)
+        t = 0.0
+        for _ in range(100):
+            a.slave.doStep(t, 1e-3)
+            t += 1e-3
+        state = a.slave.getFMUstate()
+        blob = a.slave.serializeFMUstate(state)
+        t_state = t
+        expect = []
+        for _ in range(50):
+            a.slave.doStep(t, 1e-3)
+            t += 1e-3
+            expect.append(a.slave.getReal(vr))
+        b.setup(0.0, None, None)
+        b.slave.setFMUstate(b.slave.deSerializeFMUstate(blob))
+        t = t_state
+        got = []
+        for _ in range(50):
+            b.slave.doStep(t, 1e-3)
+            t += 1e-3
+            got.append(b.slave.getReal(vr))
+        assert got == expect
+        with pytest.raises(FMICallException):
+            b.slave.deSerializeFMUstate(blob[:-8])
+        messages = [m for _, _, m in b.messages]
+        assert any("truncated" in m for m in messages), messages
+    finally:
+        a.close()
+        b.close()
