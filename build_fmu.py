@@ -12,12 +12,10 @@ import argparse
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from tracdyn.builder import BuildError, build_fmu, exports_by_name
+from tracdyn.dsl import ModelError
 
-from tracdyn.builder import BuildError, build_fmu, discover_exports  # noqa: E402
-from tracdyn.dsl import ModelError  # noqa: E402
+ROOT = Path(__file__).resolve().parent
 
 
 def main(argv=None) -> int:
@@ -30,21 +28,14 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     try:
-        exports = discover_exports("components")
-    except ModelError as exc:
+        exports = list(exports_by_name(None if args.list else args.names or None).values())
+    except (ModelError, BuildError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.list:
         for e in exports:
             print(f"{e.name:24s} {e.component.__module__}")
         return 0
-    if args.names:
-        known = {e.name: e for e in exports}
-        missing = [n for n in args.names if n not in known]
-        if missing:
-            print(f"error: no component exports {missing}; known: {sorted(known)}", file=sys.stderr)
-            return 2
-        exports = [known[n] for n in args.names]
 
     failed = []
     for export in exports:

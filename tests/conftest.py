@@ -2,26 +2,20 @@
 FMUs of test-only components (built into a temporary folder)."""
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import pytest
 
+from tracdyn.builder import build_fmu, ensure_fmus, exports_by_name
+
 ROOT = Path(__file__).resolve().parents[1]
-for p in (ROOT, ROOT / "tests"):
-    if str(p) not in sys.path:
-        sys.path.insert(0, str(p))
-
-from tracdyn.builder import build_fmu, discover_exports  # noqa: E402
-
-SHIPPED = {e.name: e for e in discover_exports("components")}
+SHIPPED = exports_by_name()          # FMU name -> export of every shipped component
 
 
 @pytest.fixture(scope="session")
 def shipped_fmus():
     """Build (or reuse, when up to date) every shipped FMU in fmus/."""
-    out = ROOT / "fmus"
-    return {name: build_fmu(export, out).path for name, export in SHIPPED.items()}
+    return ensure_fmus(out_dir=ROOT / "fmus")
 
 
 @pytest.fixture(scope="session")

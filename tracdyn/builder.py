@@ -211,3 +211,34 @@ def discover_exports(package: str = "components") -> list[Export]:
     if dupes:
         raise ModelError(f"two exports share the FMU name(s) {dupes}")
     return exports
+
+
+def exports_by_name(names=None, package: str = "components") -> dict[str, Export]:
+    """The exports below ``package`` by FMU name: every one (in module order)
+    when ``names`` is None, else the named ones in the order given. An
+    unknown name is a BuildError that names it and lists the known ones."""
+    exports = {e.name: e for e in discover_exports(package)}
+    if names is None:
+        return exports
+    names = [names] if isinstance(names, str) else list(names)
+    unknown = [n for n in names if n not in exports]
+    if unknown:
+        raise BuildError(", ".join(unknown), f"no component in {package} exports an FMU of this "
+                                             f"name; known: {', '.join(sorted(exports))}")
+    return {n: exports[n] for n in names}
+
+
+def ensure_fmus(names=None, out_dir: str | Path = "fmus", force: bool = False,
+                progress=None) -> dict[str, Path]:
+    """Build, or reuse where up to date, the named shipped FMUs (every export
+    of ``components`` when ``names`` is None) in ``out_dir``; returns FMU name
+    -> path of the .fmu. ``progress``, if given, is called with the
+    BuildResult of each FMU. An unknown name is a BuildError naming it and the
+    known names; a failed build raises (BuildError, ModelError) at once."""
+    paths = {}
+    for name, export in exports_by_name(names).items():
+        result = build_fmu(export, out_dir, force=force)
+        if progress is not None:
+            progress(result)
+        paths[name] = result.path
+    return paths
