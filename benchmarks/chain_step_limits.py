@@ -13,20 +13,17 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 
+from tracdyn.analysis.torsion import Coupling, TorsionChain
+from tracdyn.builder import ensure_fmus
+from tracdyn.drives import fully_suspended_drive
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from tracdyn.analysis.torsion import Coupling, TorsionChain  # noqa: E402
-from tracdyn.builder import build_fmu, discover_exports  # noqa: E402
-
-from tracdyn.drives import fully_suspended_drive  # noqa: E402
 
 DRIVE = fully_suspended_drive()
 J = DRIVE.inertias
@@ -64,9 +61,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--stop", type=float, default=0.4)
     args = parser.parse_args(argv)
-    for e in discover_exports("components"):
-        if e.name in ("Inertia", "SpringDamper", "GearMesh"):
-            build_fmu(e, ROOT / "fmus")
+    ensure_fmus(["GearMesh", "Inertia", "SpringDamper"], ROOT / "fmus")
     print(f"13-FMU chain, free response over {args.stop} s, criterion: all six elastic "
           f"frequencies within 1 % of the eigenvalue problem (= monolithic FMU)")
     print(f"| damping | algorithm | largest passing step | first failing step |")

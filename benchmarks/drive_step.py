@@ -7,25 +7,25 @@ communication step, driven from Python through FMPy, and through the master
 """
 from __future__ import annotations
 
-import sys
+import argparse
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+from tracdyn.builder import ensure_fmus
+from tracdyn.instance import FmuInstance
+from tracdyn.master import Topology
 
-from fmutools import Instance  # noqa: E402
-from tracdyn.builder import build_fmu, discover_exports  # noqa: E402
-from tracdyn.master import Topology  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 H = 50e-6
 
 
-def main():
-    export = next(e for e in discover_exports("components") if e.name == "AsyncMotorDrive")
-    path = build_fmu(export, ROOT / "fmus").path
+def main(argv=None):
+    argparse.ArgumentParser(description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
+    path = ensure_fmus(["AsyncMotorDrive"], ROOT / "fmus")["AsyncMotorDrive"]
     for mode, label in ((1, "switching"), (2, "averaged")):
-        inst = Instance(path)
+        inst = FmuInstance(path)
         try:
             inst.initialize(J=1e6, **{"machine.w": 100.0, "mode": mode})
             inst.set(M_ref=8000.0)

@@ -1,32 +1,45 @@
 """Accuracy figures of the generated FMUs against independent solutions (the
-numbers behind tests/test_physics.py, printed instead of asserted).
+numbers behind tests/test_fmu_accuracy.py, printed instead of asserted).
 
     python benchmarks/fmu_accuracy.py
 """
 from __future__ import annotations
 
+import argparse
+import importlib.util
 import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from tracdyn.analysis.signals import fit_damped_sine
+from tracdyn.builder import build_fmu, ensure_fmus
+from tracdyn.dsl import fmu
+from tracdyn.instance import FmuInstance, simulate
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
-
-from fmutools import Instance, simulate  # noqa: E402
-from test_physics import (StiffRotor, ThreeMassChain, ThresholdInertia,  # noqa: E402
-                          linear_chain_solution)
-from tracdyn.analysis.signals import fit_damped_sine  # noqa: E402
-from tracdyn.builder import build_fmu, discover_exports  # noqa: E402
-from tracdyn.dsl import fmu  # noqa: E402
-
 OUT = Path("/tmp/tracdyn-accuracy")
 
 
-def main():
-    exports = {e.name: e for e in discover_exports("components")}
-    shaft = build_fmu(exports["TwoMassShaft"], ROOT / "fmus").path
+def accuracy_models():
+    """tests/test_fmu_accuracy.py, loaded from its file (tests/ is not a
+    package): its test-only components are the models measured here."""
+    spec = importlib.util.spec_from_file_location("test_fmu_accuracy",
+                                                  ROOT / "tests" / "test_fmu_accuracy.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module                # for inspect: the builder hashes its source
+    spec.loader.exec_module(module)
+    return module
+
+
+def main(argv=None):
+    argparse.ArgumentParser(description=__doc__,
+                            formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
+    models = accuracy_models()
+    StiffRotor, ThreeMassChain = models.StiffRotor, models.ThreeMassChain
+    ThresholdInertia, linear_chain_solution = models.ThresholdInertia, models.linear_chain_solution
+    shaft = ensure_fmus(["TwoMassShaft"], ROOT / "fmus")["TwoMassShaft"]
     J1, C, J2 = 2.1, 3.0e6, 78.0
     f = math.sqrt(C * (J1 + J2) / (J1 * J2)) / (2 * math.pi)
     for solver, extra in (("rodas4", {"solver.rtol": 1e-9, "solver.atol": 1e-11}),
@@ -62,7 +75,7 @@ def main():
     ev = build_fmu(fmu(ThresholdInertia, event_tol=1e-12, h_fixed=1e-4), OUT).path
     t_star = math.sqrt(2 * 0.7 / 1.5)
     for solver, code in (("rodas4", 2), ("rk4", 1)):
-        inst = Instance(ev)
+        inst = FmuInstance(ev)
         try:
             inst.initialize(**{"solver.method": code})
             t, y = inst.run(1.2, 0.01, ["t_hit"])

@@ -6,15 +6,13 @@ FMU2Slave), per FMU and solver.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+from tracdyn.builder import ensure_fmus
+from tracdyn.instance import FmuInstance
 
-from fmutools import Instance  # noqa: E402
-from tracdyn.builder import build_fmu, discover_exports  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 CASES = [
     # FMU, solver, start values, communication step
@@ -30,11 +28,10 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--steps", type=int, default=20000)
     args = parser.parse_args(argv)
-    exports = {e.name: e for e in discover_exports("components")}
+    paths = ensure_fmus(sorted({case[0] for case in CASES}), ROOT / "fmus")
     print(f"{'FMU':14s} {'solver':7s} {'H [s]':>8s} {'us/step':>9s}")
     for name, solver, start, h in CASES:
-        path = build_fmu(exports[name], ROOT / "fmus").path
-        inst = Instance(path)
+        inst = FmuInstance(paths[name])
         try:
             inst.initialize(**{"solver.method": {"rk4": 1, "rodas4": 2}[solver], **start})
             do_step = inst.slave.doStep

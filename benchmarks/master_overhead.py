@@ -33,19 +33,17 @@ master-level table.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
+from tracdyn.builder import ensure_fmus
+from tracdyn.instance import FmuInstance
+from tracdyn.master import fastloop
+from tracdyn.master.fastloop import FastLoop, SlaveSpec
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
-
-import numpy as np  # noqa: E402
-
-from fmutools import Instance  # noqa: E402
-from tracdyn.builder import build_fmu, discover_exports  # noqa: E402
-from tracdyn.master import fastloop  # noqa: E402
-from tracdyn.master.fastloop import FastLoop, SlaveSpec  # noqa: E402
 
 H = 1e-4
 SOLVER = {"solver.method": 1, "solver.h_fixed": H}
@@ -76,7 +74,7 @@ def make_chain(paths, kinds, tag):
     insts, specs = [], []
     for i, k in enumerate(kinds):
         ins, outs = INERTIA if k == "I" else SPRING
-        inst = Instance(paths["Inertia" if k == "I" else "SpringDamper"], f"{tag}{i}")
+        inst = FmuInstance(paths["Inertia" if k == "I" else "SpringDamper"], f"{tag}{i}")
         params = {"J": 1.0 + 0.1 * i} if k == "I" else {"c": 1e4, "d": 1.0}
         inst.initialize(**SOLVER, **params)
         insts.append(inst)
@@ -120,8 +118,7 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=3, help="best of N compiled runs")
     args = parser.parse_args(argv)
 
-    exports = {e.name: e for e in discover_exports("components")}
-    paths = {n: build_fmu(exports[n], ROOT / "fmus").path for n in ("Inertia", "SpringDamper")}
+    paths = ensure_fmus(["Inertia", "SpringDamper"], ROOT / "fmus")
     t = time.perf_counter()
     fresh = not fastloop.library_path().exists()
     fastloop.load_library()

@@ -15,23 +15,20 @@ analytic value and the three runs against each other.
 from __future__ import annotations
 
 import argparse
-import importlib
 import logging
 import math
 import os
-import sys
 import time
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
+
+from tracdyn.analysis.sweep import Simulation, fitted_frequency, grid, sweep
+from tracdyn.analysis.torsion import Coupling, TorsionChain
+from tracdyn.builder import ensure_fmus
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT)]
-
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from tracdyn.analysis.sweep import Simulation, fitted_frequency, grid, sweep  # noqa: E402
-from tracdyn.analysis.torsion import Coupling, TorsionChain  # noqa: E402
-from tracdyn.builder import build_fmu  # noqa: E402
 
 J1 = 2.1
 
@@ -59,11 +56,7 @@ class TimedSimulation(Simulation):
 
 
 def fmus():
-    out = {}
-    for module in ("rotational.inertia", "rotational.spring_damper"):
-        for export in importlib.import_module(f"components.{module}").EXPORTS:
-            out[export.name] = build_fmu(export, ROOT / "fmus").path
-    return out
+    return ensure_fmus(["Inertia", "SpringDamper"], ROOT / "fmus")
 
 
 def main(argv=None):
