@@ -298,9 +298,8 @@ def test_own_local_cluster_is_shut_down():
 
 
 SCRIPT = """
-import sys, time
+import time
 from pathlib import Path
-sys.path[:0] = [{root!r}]
 from tracdyn.analysis.sweep import grid, sweep
 
 def slow(point):
@@ -317,10 +316,9 @@ if __name__ == "__main__":
 
 def test_ctrl_c_stops_the_sweep_and_the_cluster(tmp_path):
     marker, out = tmp_path / "running", tmp_path / "partial.csv"
-    script = tmp_path / "interrupted_sweep.py"
-    script.write_text(textwrap.dedent(SCRIPT.format(root=str(ROOT), marker=str(marker),
-                                                    out=str(out))))
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+    script = textwrap.dedent(SCRIPT.format(marker=str(marker), out=str(out)))
+    # python -c puts the working directory first on sys.path: this checkout's tracdyn
+    proc = subprocess.Popen([sys.executable, "-c", script], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
