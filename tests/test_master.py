@@ -119,7 +119,10 @@ def test_step_size_control_meets_its_tolerance(shipped_fmus, build_test_fmu):
     topo = two_mass(shipped_fmus, "implicit", 1e-4, d=20.0, tolerance=1e-5)
     df = topo.simulate(0.01, OUT, fast=False)
     assert df.attrs["status"] == "completed"
-    assert df.attrs["steps"] < 2000 and df.attrs["rejected"] >= 0
+    assert df.attrs["steps"] < 2000
+    # h = 1e-4 is too long for the tolerance: the controller rejects and repeats some steps
+    # (12 of 255 here), and its next-step prediction keeps rejections rare
+    assert 0 < df.attrs["rejected"] < df.attrs["steps"] / 4
     ref = np.interp(df.index.values, fine.index.values, fine["motor.flange_b.w"].values)
     assert np.max(np.abs(df["motor.flange_b.w"].values - ref)) < 0.05     # of 10 rad/s
     assert len(np.unique(np.round(np.diff(df.index.values), 12))) > 1      # the step varies
