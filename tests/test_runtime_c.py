@@ -17,6 +17,7 @@ import subprocess
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -170,29 +171,16 @@ def test_fmpy_state_serialization(fixture_fmu):
 
     a, b = FmuInstance(fixture_fmu, name="a"), FmuInstance(fixture_fmu, name="b")
     try:
-        vr = [a.vr("phi1"), a.vr("w2")]
         a.initialize(phi1=0.01)
-        t = 0.0
-        for _ in range(100):
-            a.slave.doStep(t, 1e-3)
-            t += 1e-3
-        state = a.slave.getFMUstate()
-        blob = a.slave.serializeFMUstate(state)
-        t_state = t
-        expect = []
-        for _ in range(50):
-            a.slave.doStep(t, 1e-3)
-            t += 1e-3
-            expect.append(a.slave.getReal(vr))
+        a.run(0.1, 1e-3, [])                                        # 100 steps
+        blob = a.slave.serializeFMUstate(a.slave.getFMUstate())
+        t_state = a.time
+        _, expect = a.run(t_state + 0.05, 1e-3, ["phi1", "w2"])      # 50 more
         b.setup(0.0, None, None)
         b.slave.setFMUstate(b.slave.deSerializeFMUstate(blob))
-        t = t_state
-        got = []
-        for _ in range(50):
-            b.slave.doStep(t, 1e-3)
-            t += 1e-3
-            got.append(b.slave.getReal(vr))
-        assert got == expect
+        b.time = t_state
+        _, got = b.run(t_state + 0.05, 1e-3, ["phi1", "w2"])
+        assert all(np.array_equal(got[name], expect[name]) for name in expect)
         with pytest.raises(FMICallException):
             b.slave.deSerializeFMUstate(blob[:-8])
         messages = [m for _, _, m in b.messages]
