@@ -2,27 +2,22 @@
 a rotational damper to ground whose coefficient may be negative."""
 from tracdyn.dsl import Eq, Parameter, Variable, fmu
 
-from components.interfaces import PartialTwoFlanges
+from components.interfaces import PartialRigid
 
 
-class AdhesionSlope(PartialTwoFlanges):
+class AdhesionSlope(PartialRigid):
     """Linear wheel-rail torque on a wheel: ``tau = tau0 + eta (w - w0)``.
 
-    Seed 000's system (5) puts the adhesion characteristic into the wheel
-    equations as ``eta_i phi_i'`` on the right-hand side: about an operating
-    point (wheel speed ``w0``, rail torque ``tau0`` on the wheel) the torque
-    that the rail exerts on the wheel changes with the wheel speed by the
-    slope ``eta`` of the adhesion characteristic referred to the wheel::
-
-        tau = tau0 + eta (w - w0)            [N.m], eta in N.m.s/rad
-
-    Signs: ``tau`` is the torque *on the wheel* (a traction load is
-    negative); ``eta > 0`` on the falling branch of the creep curve (more
-    slip, less adhesion, so less braking torque on a faster wheel), i.e. a
-    *negative* viscous damping ``d = -eta``; ``eta < 0`` is an ordinary
-    viscous damper to ground with ``d = -eta`` (e.g. a rotor's bearing or
-    field damping). In terms of ``WheelRailContact``'s outputs, at a vehicle
-    speed held constant, ``eta = -d_wheel = -dF_ds r**2 / v_ref``.
+    ``tau`` [N.m] is the torque of the rail on the wheel (a traction load is
+    negative), linearised about an operating point (wheel speed ``w0``
+    [rad/s], torque ``tau0``) with the slope ``eta`` [N.m.s/rad] of the
+    adhesion characteristic referred to the wheel: ``eta > 0`` on the falling
+    branch of the creep curve is a negative viscous damping ``d = -eta``, a
+    source of energy ``eta w**2``. Literature: system (5) of "Modelling of
+    dynamic aspects of operation in railway vehicle traction drive system
+    including the electromechanical coupling" (``000_8b8729578b3b3862.txt``);
+    docs/readings.md, "Adhesion slope". In terms of ``WheelRailContact``'s
+    outputs at constant vehicle speed, ``eta = -d_wheel = -dF_ds r**2 / v_ref``.
 
     The element is massless and rigid: both flanges have the wheel's angle
     and speed, ``flange_a.tau + flange_b.tau + tau = 0``. Two exports:
@@ -34,9 +29,6 @@ class AdhesionSlope(PartialTwoFlanges):
       and speed on to the next compliant element and adds that element's
       torque to its own) -- for a body in the middle of a chain, whose two
       flanges are both taken (a wheel between the hollow shaft and the axle).
-
-    Power into the wheel: ``tau w``; with ``tau0 = w0 = 0``, ``eta w**2`` (a
-    source of energy for eta > 0, the self-excitation of seed 000).
     """
 
     eta = Parameter(1.0e4, unit="N.m.s/rad",
@@ -44,16 +36,13 @@ class AdhesionSlope(PartialTwoFlanges):
                                 "(> 0: falling branch, negative damping)")
     w0 = Parameter(0.0, unit="rad/s", description="Wheel speed of the operating point")
     tau0 = Parameter(0.0, unit="N.m", description="Rail torque on the wheel at the operating point")
+    # PartialRigid's angle and speed, described as the wheel's
     phi = Variable(unit="rad", description="Wheel angle", display_unit="deg")
     w = Variable(unit="rad/s", description="Wheel speed", display_unit="rpm")
     tau = Variable(unit="N.m", description="Rail torque on the wheel, tau0 + eta (w - w0)")
 
     def equations(self):
-        return [
-            Eq(self.phi, self.flange_a.phi),
-            Eq(self.phi, self.flange_b.phi),
-            Eq(self.w, self.flange_a.w),
-            Eq(self.w, self.flange_b.w),
+        return super().equations() + [
             Eq(self.tau, self.tau0 + self.eta * (self.w - self.w0)),
             Eq(self.flange_a.tau + self.flange_b.tau + self.tau, 0),
         ]

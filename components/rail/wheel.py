@@ -1,29 +1,30 @@
 """A wheel: an inertia with a drive-side and an axle-side flange and a flange
 to the wheel-rail contact."""
-from tracdyn.dsl import Component, Eq, Flange, Parameter, Variable, der, fmu
+from tracdyn.dsl import Eq, Flange, Parameter, der, fmu
+
+from components.interfaces import PartialRigid
 
 
-class Wheel(Component):
+class Wheel(PartialRigid):
     """Wheel of a wheelset: ``J der(w) = flange_a.tau + flange_b.tau + rail.tau``.
 
     ``flange_a`` faces the drive (hollow-shaft coupling), ``flange_b`` the axle,
     ``rail`` the wheel-rail contact (which returns the torque ``-F r``). All
-    three take the torque in and give the wheel's angle and speed out.
-    Default: a 1.15 m Taurus wheel, 110.5 kg m2 (PARAMETERS.md 6.2)."""
+    three take the torque in [N.m] and give the wheel's angle [rad] and speed
+    [rad/s] out. Default: a 1.15 m Taurus wheel, 110.5 kg m2 (PARAMETERS.md 6.2)."""
 
     J = Parameter(110.5, unit="kg.m2", positive=True, description="Moment of inertia of the wheel")
     flange_a = Flange(description="Drive side")
     flange_b = Flange(description="Axle side")
     rail = Flange(description="To the wheel-rail contact")
-    phi = Variable(0.0, unit="rad", description="Rotation angle", display_unit="deg")
-    w = Variable(0.0, unit="rad/s", description="Angular velocity", display_unit="rpm")
 
     def equations(self):
-        eqs = [Eq(der(self.phi), self.w),
-               Eq(self.J * der(self.w), self.flange_a.tau + self.flange_b.tau + self.rail.tau)]
-        for f in (self.flange_a, self.flange_b, self.rail):
-            eqs += [Eq(self.phi, f.phi), Eq(self.w, f.w)]
-        return eqs
+        return super().equations() + [
+            Eq(self.phi, self.rail.phi),
+            Eq(self.w, self.rail.w),
+            Eq(der(self.phi), self.w),
+            Eq(self.J * der(self.w), self.flange_a.tau + self.flange_b.tau + self.rail.tau),
+        ]
 
 
 EXPORTS = [fmu(Wheel, flange_a="torque_to_angle", flange_b="torque_to_angle",
