@@ -5,12 +5,15 @@ from tracdyn.dsl import Component, Flange, Input, Output, Parameter, connect, fm
 
 from components.electrical.induction_machine import InductionMachine
 from components.electrical.inverter import Inverter
+from components.electrical.machine_data import (machine_modifiers, machine_parameter,
+                                                 machine_parameters)
 from components.electrical.vector_control import VectorControl
 
 
 class AsyncMotorDrive(Component):
     """Vector control -> two-level PWM inverter -> induction machine, with the
-    fast electrical dynamics integrated inside one FMU (seeds 002 and 004).
+    fast electrical dynamics integrated inside one FMU (the complex model of
+    ``002_a2bc1d01783b52c5.txt``, the drive of ``004_0d9e15c355f31bea.txt``).
 
     The torque demand ``M_ref`` is the input; the rotor shaft is the flange
     (torque in, angle and speed out). The controller measures the machine's
@@ -18,19 +21,13 @@ class AsyncMotorDrive(Component):
     voltage references into switched (``mode`` 1) or averaged (``mode`` 2)
     phase voltages. One parameter set describes the machine for both the
     machine model and the controller's model of it (no mismatch unless the
-    sub-component parameters are changed on their own). Defaults: the
-    Taurus-like EST values of PARAMETERS.md 3.1/3.2 (p = 2; p = 3 reproduces
-    seed 002's 76 Hz at 154 rad/s).
+    sub-component parameters are changed on their own): ``machine_data``.
     """
 
     # machine
-    R1 = Parameter(0.037, unit="Ohm", positive=True, description="Stator resistance")
-    R2 = Parameter(0.029, unit="Ohm", positive=True, description="Rotor resistance (stator side)")
-    L1s = Parameter(0.55e-3, unit="H", positive=True, description="Stator leakage inductance")
-    L2s = Parameter(0.55e-3, unit="H", positive=True, description="Rotor leakage inductance")
-    Lh = Parameter(23e-3, unit="H", positive=True, description="Main inductance")
-    p = Parameter(2, type=int, min=1, max=12, description="Number of pole pairs")
-    J = Parameter(15.1, unit="kg.m2", positive=True, description="Rotor inertia")
+    R1, R2, L1s, L2s, Lh, p, J = machine_parameters(
+        "R1 R2 L1s L2s Lh p J", R2="Rotor resistance (stator side)",
+        L2s="Rotor leakage inductance", Lh="Main inductance")
     # inverter
     U_dc = Parameter(2800.0, unit="V", positive=True, description="DC-link voltage")
     f_pwm = Parameter(800.0, unit="Hz", positive=True, description="PWM carrier frequency")
@@ -40,12 +37,11 @@ class AsyncMotorDrive(Component):
                           description="Zero-sequence injection of the modulator "
                                       "(0 none, see Inverter for 1 and 2)")
     # control
-    psi_rN = Parameter(4.6, unit="Wb", positive=True, description="Rated rotor flux")
-    w_base = Parameter(157.08, unit="rad/s", positive=True,
-                       description="Base speed, field weakening above (mechanical)")
+    psi_rN, w_base = machine_parameters(
+        "psi_rN w_base", w_base="Base speed, field weakening above (mechanical)")
     bandwidth = Parameter(80.0, unit="Hz", positive=True, description="Current-loop bandwidth")
     flux_bandwidth = Parameter(10.0, unit="Hz", positive=True, description="Flux-loop bandwidth")
-    I_max = Parameter(1800.0, unit="A", positive=True, description="Stator current limit (peak)")
+    I_max = machine_parameter("I_max")
 
     M_ref = Input(0.0, unit="N.m", description="Torque demand M*")
     flange = Flange(description="Rotor shaft")
@@ -61,7 +57,7 @@ class AsyncMotorDrive(Component):
     psi_r = Output(unit="Wb", description="Rotor flux magnitude of the machine")
 
     def subcomponents(self):
-        machine = dict(R1=self.R1, R2=self.R2, L1s=self.L1s, L2s=self.L2s, Lh=self.Lh, p=self.p)
+        machine = machine_modifiers(self)
         u_limit = sympy.Piecewise((0.5, sympy.Eq(self.injection, 0)), (1 / sympy.sqrt(3), True))
         return {
             "control": VectorControl(**machine, psi_rN=self.psi_rN, w_base=self.w_base,

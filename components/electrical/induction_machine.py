@@ -1,15 +1,16 @@
-"""Asynchronous (induction) machine in the stator frame: seed 004, eqs (3)-(5)."""
+"""Asynchronous (induction) machine in the stator frame (``004_0d9e15c355f31bea.txt``, eqs (3)-(5))."""
 import sympy
 
-from tracdyn.dsl import Eq, Flange, Input, Output, Parameter, Variable, der, fmu, Component
+from tracdyn.dsl import Component, Eq, Flange, Input, Output, Variable, der, fmu
+
+from components.electrical.machine_data import machine_parameters
 
 SQRT3 = sympy.sqrt(3)
 
 
 class InductionMachine(Component):
     """Squirrel-cage induction machine with its rotor inertia, in the stator
-    (alpha, beta) frame, amplitude-invariant Clarke transform
-    (../shared/seeds/004_0d9e15c355f31bea.txt, eqs (3)-(5)):
+    (alpha, beta) frame, amplitude-invariant Clarke transform::
 
         u1 = R1 i1 + d psi1/dt                          (stator, alpha and beta)
         0  = R2 i2 + d psi2/dt - p w J psi2             (rotor; J rotates by +90 deg)
@@ -17,21 +18,15 @@ class InductionMachine(Component):
         M  = 3/2 p (i1b psi1a - i1a psi1b)              air-gap torque
         Jr der(w) = M + flange.tau                      rotor
 
-    States: the four flux linkages, the rotor angle and speed. Inputs: the
+    (voltages in V, currents in A, flux linkages in Wb, M in N.m). States:
+    the four flux linkages, the rotor angle and speed. Inputs: the
     phase-to-neutral voltages u_a, u_b, u_c of a star winding (no neutral
-    current). Defaults: the EST equivalent circuit of a 1.6 MW, 4-pole Taurus
-    traction motor (../shared/domain/PARAMETERS.md 3.1); p = 3 reproduces seed 002.
+    current). Literature: eqs (3)-(5) of Fridrichovsky, "Dynamics of the
+    Drives Used in Modern Railway Vehicles" (``004_0d9e15c355f31bea.txt``).
+    Machine data and defaults: ``machine_data``.
     """
 
-    R1 = Parameter(0.037, unit="Ohm", positive=True, description="Stator resistance")
-    R2 = Parameter(0.029, unit="Ohm", positive=True,
-                   description="Rotor resistance referred to the stator")
-    L1s = Parameter(0.55e-3, unit="H", positive=True, description="Stator leakage inductance")
-    L2s = Parameter(0.55e-3, unit="H", positive=True,
-                    description="Rotor leakage inductance referred to the stator")
-    Lh = Parameter(23e-3, unit="H", positive=True, description="Main (magnetising) inductance")
-    p = Parameter(2, type=int, min=1, max=12, description="Number of pole pairs")
-    J = Parameter(15.1, unit="kg.m2", positive=True, description="Rotor inertia")
+    R1, R2, L1s, L2s, Lh, p, J = machine_parameters("R1 R2 L1s L2s Lh p J")
 
     u_a = Input(0.0, unit="V", description="Phase a voltage (phase to neutral)")
     u_b = Input(0.0, unit="V", description="Phase b voltage (phase to neutral)")

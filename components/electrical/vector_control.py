@@ -4,6 +4,8 @@ import sympy
 from tracdyn.dsl import (Assign, Component, Discrete, Eq, Input, Output, Parameter, Sample,
                          Variable, der, fmu)
 
+from components.electrical.machine_data import machine_parameter, machine_parameters
+
 SQRT3 = sympy.sqrt(3)
 
 
@@ -14,7 +16,9 @@ def _clip(x, lo, hi):
 class VectorControl(Component):
     """Indirect rotor-flux-oriented (field-oriented) current control with
     field weakening, the scheme the CTU papers call "indirect torque control"
-    (seeds 002 Fig. 4 and 004 section 4; PARAMETERS.md section 4).
+    (Dybala 2021, ``002_a2bc1d01783b52c5.txt`` Fig. 4; Fridrichovsky,
+    ``004_0d9e15c355f31bea.txt`` section 4; PARAMETERS.md section 4; how we
+    read them: docs/readings.md, "Vector control"). Machine data: ``machine_data``.
 
     Continuous part (the rotor-flux model, fed with the measured currents):
 
@@ -22,9 +26,7 @@ class VectorControl(Component):
         d theta/dt   = w1 = p w_m + w_sl,    w_sl = Lh R2 / L2 * i_1q / psi_est
         i_1d + j i_1q = (i_alpha + j i_beta) exp(-j theta)          (seed 004 eq. 6)
 
-    Sampled part, at twice the carrier frequency (the carrier's valleys and
-    peaks, T_s = 1 / (2 f_pwm); "sampled at the carrier rate" read as the
-    usual double update of a regularly sampled PWM):
+    Sampled part, at the carrier's valleys and peaks, T_s = 1 / (2 f_pwm):
 
         psi_ref = psi_rN min(1, w_base / |w_m|)                     field weakening
         i_d_ref = psi_ref / Lh + K_psi (psi_ref - psi_est)            flux control
@@ -48,21 +50,17 @@ class VectorControl(Component):
     """
 
     # machine data the controller assumes (defaults: the machine's)
-    R1 = Parameter(0.037, unit="Ohm", positive=True, description="Stator resistance (model)")
-    R2 = Parameter(0.029, unit="Ohm", positive=True, description="Rotor resistance (model)")
-    L1s = Parameter(0.55e-3, unit="H", positive=True, description="Stator leakage (model)")
-    L2s = Parameter(0.55e-3, unit="H", positive=True, description="Rotor leakage (model)")
-    Lh = Parameter(23e-3, unit="H", positive=True, description="Main inductance (model)")
-    p = Parameter(2, type=int, min=1, max=12, description="Pole pairs (model)")
+    R1, R2, L1s, L2s, Lh, p = machine_parameters(
+        "R1 R2 L1s L2s Lh p", R1="Stator resistance (model)", R2="Rotor resistance (model)",
+        L1s="Stator leakage (model)", L2s="Rotor leakage (model)",
+        Lh="Main inductance (model)", p="Pole pairs (model)")
     # control data
-    psi_rN = Parameter(4.6, unit="Wb", positive=True, description="Rated rotor flux")
-    w_base = Parameter(157.08, unit="rad/s", positive=True,
-                       description="Base speed: field weakening above it (mechanical)")
+    psi_rN, w_base = machine_parameters("psi_rN w_base")
     f_pwm = Parameter(800.0, unit="Hz", positive=True, description="PWM carrier frequency")
     bandwidth = Parameter(80.0, unit="Hz", positive=True, description="Current-loop bandwidth")
     flux_bandwidth = Parameter(10.0, unit="Hz", positive=True,
                                description="Bandwidth of the rotor-flux control")
-    I_max = Parameter(1800.0, unit="A", positive=True, description="Stator current limit (peak)")
+    I_max = machine_parameter("I_max")
     U_dc = Parameter(2800.0, unit="V", positive=True, description="DC-link voltage")
     u_limit = Parameter(0.5774, min=0.1, max=0.6667,
                         description="Largest phase voltage amplitude over U_dc (1/sqrt(3): "
