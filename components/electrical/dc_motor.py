@@ -9,8 +9,9 @@ class PartialDCMotor(Component):
     ``der(psi) = U - R i - e`` with ``psi = L i`` (constant inductance, so this
     is ``L di/dt = U - R i - e``), ``e = k w``, ``tau_em = k i``,
     ``J der(w) = tau_em + flange.tau``. A subclass declares ``R``, ``L``,
-    ``J`` (as parameters or calculated parameters) and gives the EMF constant
-    ``k`` in ``emf_constant()`` (a parameter, or a function of ``i``).
+    ``J`` (as parameters or calculated parameters) and the EMF constant
+    ``k``: a parameter ``k_v`` [V.s/rad] (constant flux), or another
+    expression (a function of ``i``) returned by ``emf_constant()``.
 
     The state of the circuit is the flux linkage ``psi = L i``; to start with
     a current ``i0`` set ``psi = L i0``. Signs: ``U``, ``i`` and ``tau_em`` are
@@ -31,7 +32,8 @@ class PartialDCMotor(Component):
     e = Output(unit="V", description="Back-EMF (induced armature voltage), k w")
 
     def emf_constant(self):
-        raise NotImplementedError(f"{type(self).__name__} must define emf_constant()")
+        """The EMF (and torque) constant k [V.s/rad = N.m/A]: ``k_v`` (constant flux)."""
+        return self.k_v
 
     def equations(self):
         k = self.emf_constant()
@@ -63,9 +65,10 @@ class DCMotor(PartialDCMotor):
     Power balance: ``U i = R i**2 + tau_em w + d/dt(L i**2 / 2)``.
 
     Calculated: ``tau_e = L / R`` (electromagnetic time constant),
-    ``p = k_v**2 / R`` (slope of the torque-speed line, seed 000's p) and
-    ``tau_m = J R / k_v**2`` (electromechanical time constant). Seed 000's
-    lag form with tau_e and p as parameters is ``DCMotorLag``.
+    ``p = k_v**2 / R`` (slope of the torque-speed line, the p of
+    ``000_8b8729578b3b3862.txt``) and ``tau_m = J R / k_v**2``
+    (electromechanical time constant). That paper's lag form, with tau_e and
+    p as parameters, is ``DCMotorLag``.
 
     Defaults: the physically consistent DC drive of PARAMETERS.md 8(d)
     (EST): 3 kV line, 2 motors in series (1.5 kV each), R = 0.15 Ohm
@@ -81,9 +84,6 @@ class DCMotor(PartialDCMotor):
     tau_e = Calculated(unit="s", description="Electromagnetic time constant L / R")
     p = Calculated(unit="N.m.s/rad", description="Slope of the torque-speed line k_v^2 / R")
     tau_m = Calculated(unit="s", description="Electromechanical time constant J R / k_v^2")
-
-    def emf_constant(self):
-        return self.k_v
 
     def equations(self):
         return super().equations() + [
