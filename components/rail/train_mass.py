@@ -1,5 +1,6 @@
 """Longitudinal dynamics of a train: locomotive plus trailing load as one mass
-(seed 002 eq 8, ``v = v0 + integral of a dt``)::
+(``002_a2bc1d01783b52c5.txt`` eq 8, ``v = v0 + integral of a dt``; masses
+in kg, forces in N, speeds in m/s; docs/readings.md, "Train")::
 
     m_eff der(v) = sum(wheel_k.f) - R(v) - m g sin(atan(gradient / 1000))
     m_eff = xi_loco m_loco + xi_train m_train,   m = m_loco + m_train

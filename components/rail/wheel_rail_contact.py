@@ -1,57 +1,56 @@
 """Wheel-rail contact: the longitudinal creep force between one wheel and the rail.
 
-Kinematics (seed 001 eq 5, regularised near standstill)::
+Kinematics (``001_1e29d17553604bf7.txt`` eq 5, regularised near standstill)::
 
-    v_slip = r w - v                      slip (creep) velocity at the contact
-    v_ref  = sqrt(v**2 + v_eps**2)        |v|, smoothly kept >= v_eps
-    creep  = v_slip / v_ref               longitudinal creepage s
+    v_slip = r w - v                      slip (creep) velocity at the contact [m/s]
+    v_ref  = sqrt(v**2 + v_eps**2)        |v|, smoothly kept >= v_eps [m/s]
+    creep  = v_slip / v_ref               longitudinal creepage s [1]
 
-``sqrt(v**2 + v_eps**2)`` is used rather than ``max(|v|, v_eps)`` because it
-is smooth (the solver of a coupled wheel sees a continuous Jacobian) and works
-in both running directions; at v = 10 v_eps it differs from |v| by 0.5 %, at
-100 v_eps by 5e-5.
+``sqrt(v**2 + v_eps**2)`` rather than ``max(|v|, v_eps)``: it is smooth (the
+solver of a coupled wheel sees a continuous Jacobian) and works in both running
+directions; at v = 10 v_eps it differs from |v| by 0.5 %, at 100 v_eps by 5e-5.
 
-Creep-force laws, selected by the Integer parameter ``law`` (all odd in the
+Creep-force laws [N], selected by the Integer parameter ``law`` (all odd in the
 creep, so braking, creep < 0, gives the mirrored force):
 
-1. Kalker linear (seed 001 eq 4): ``F = adhesion C1 creep``.
-2. Popovici (seed 002 eq 5, with the sign of the exponent as in PARAMETERS.md
-   1.1; creep in percent, g = exp(-(ln(100|s|) - b)**2 / c)): up to the peak,
-   |s| <= exp(b) %, ``mu = adhesion mu_max g`` as printed; beyond it the
-   curve is kept from falling to zero by a floor ``f = popovici_floor``:
-   ``mu = adhesion mu_max (f + (1 - f) exp(-(ln(100|s|) - b)**2 / ((1 - f) c)))``,
-   which has the value, slope and curvature of eq 5 at the peak (the curve is
-   C2 there) and approaches f mu_max at large slip (PARAMETERS.md: real
-   curves level off at about 0.4 mu_0). ``F = Q mu sign(s)``.
+1. Kalker linear (``001_1e29d17553604bf7.txt`` eq 4): ``F = adhesion C1 creep``.
+2. Popovici (``002_a2bc1d01783b52c5.txt`` eq 5 with the minus sign of the
+   exponent; creep in percent, g = exp(-(ln(100|s|) - b)**2 / c)): up to the
+   peak, |s| <= exp(b) %, ``mu = adhesion mu_max g``; beyond it
+   ``mu = adhesion mu_max (f + (1 - f) exp(-(ln(100|s|) - b)**2 / ((1 - f) c)))``
+   with the floor ``f = popovici_floor`` (C2 at the peak, tending to f mu_max).
+   ``F = Q mu sign(s)``.
 3. Polach (2005, PARAMETERS.md 1.2): ``mu = adhesion mu0 ((1 - A) exp(-B |v_slip|) + A)``,
    ``eps = pi/4 C1 s / (Q mu)``,
    ``F = 2 Q mu / pi (kA eps / (1 + (kA eps)**2) + atan(kS eps))``;
    ``polach_set`` 1 = dry, 2 = wet (PARAMETERS.md 8(c)), 3 = the ``polach_*``
    parameters. Initial slope ``dF/ds = (kA + kS)/2 C1``, independent of mu.
 
-Creep stiffness ``C1 = G a b c11`` (Kalker, seed 001 eq 4). With
-``c11_table`` true, c11 comes from Kalker's table (PARAMETERS.md 1.3) by a/b
-(b/a when a > b, linear) and the Poisson ratio (quadratic through Kalker's
-nu = 0, 0.25, 0.5: c11 is convex in nu, about 1/(1 - nu); linear
-interpolation would be 0.4 % high at nu = 0.3); otherwise the parameter
-``c11`` is used (default S001's 4.984). The semi-axes ``a_el`` (rolling
-direction) and ``b_el`` are those at the wheel load ``Q_ref``; at another load
-they scale as Hertz's ``(Q / Q_ref)**(1/3)``, so ``C1`` scales as
+Creep stiffness ``C1 = G a b c11`` [N] (Kalker). With ``c11_table`` true, c11
+comes from Kalker's table (PARAMETERS.md 1.3), linear in a/b (b/a when a > b)
+and quadratic through Kalker's nu = 0, 0.25, 0.5; otherwise the parameter
+``c11`` is used (default 4.984 of ``001_1e29d17553604bf7.txt``). The semi-axes
+``a_el`` (rolling direction) and ``b_el`` are those at the wheel load ``Q_ref``;
+at another load they scale as Hertz's ``(Q / Q_ref)**(1/3)``, so ``C1`` scales as
 ``(Q / Q_ref)**(2/3)`` (with Q = Q_ref, the default, ``C1 = G a_el b_el c11``).
+How these laws read the papers (the sign of Popovici's exponent, the floor,
+the interpolation of c11): docs/readings.md, "Wheel-rail contact".
 
 The adhesion factor (input, 1 = nominal) multiplies the friction coefficient
-(mu_max, mu0) and for the linear law the creep stiffness (S001 uses c11/2 and
-c11/4 for wet and dirty rail). Values <= 0 are floored smoothly at about 5e-7
-so that the force stays finite (a total loss of adhesion gives F ~ 0).
+(mu_max, mu0) and for the linear law the creep stiffness (c11/2 and c11/4 for
+wet and dirty rail in ``001_1e29d17553604bf7.txt``). Values <= 0 are floored
+smoothly at about 5e-7 so that the force stays finite (a total loss of
+adhesion gives F ~ 0).
 
 Signs: the flow output at the wheel flange is the torque on the wheel,
-``-F r``; the flow output at the vehicle flange the force on the vehicle, ``+F``.
-Traction (r w > v) gives F > 0, braking F < 0.
+``-F r`` [N.m]; the flow output at the vehicle flange the force on the vehicle,
+``+F`` [N]. Traction (r w > v) gives F > 0, braking F < 0.
 
 Outputs: ``creep``, ``F`` (creep force on the vehicle), ``mu = F / Q``,
 ``v_slip``, ``C1``, the creep slope ``dF_ds = dF/ds`` at constant v, and the
 linearised torsional damping the contact puts on the wheel
-``d_wheel = dF_ds r**2 / v_ref`` (seed 001 eq 7, ``C1 r**2 / v`` for law 1).
+``d_wheel = dF_ds r**2 / v_ref`` [N.m.s/rad] (``001_1e29d17553604bf7.txt``
+eq 7, ``C1 r**2 / v`` for law 1).
 """
 import sympy
 from sympy import Abs, Piecewise, atan, exp, log, pi, sqrt
