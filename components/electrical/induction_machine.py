@@ -1,4 +1,5 @@
-"""Asynchronous (induction) machine in the stator frame (``004_0d9e15c355f31bea.txt``, eqs (3)-(5))."""
+"""Asynchronous (induction) machine in the stator frame
+(``004_0d9e15c355f31bea.txt``, eqs (3)-(5))."""
 import sympy
 
 from tracdyn.dsl import Component, Eq, Flange, Input, Output, Variable, der, fmu

@@ -18,13 +18,14 @@ class VectorControl(Component):
     field weakening, the scheme the CTU papers call "indirect torque control"
     (Dybala 2021, ``002_a2bc1d01783b52c5.txt`` Fig. 4; Fridrichovsky,
     ``004_0d9e15c355f31bea.txt`` section 4; PARAMETERS.md section 4; how we
-    read them: docs/readings.md, "Vector control"). Machine data: ``machine_data``.
+    read them: docs/readings.md, "Induction machine and vector control").
+    Machine data: ``machine_data``.
 
     Continuous part (the rotor-flux model, fed with the measured currents):
 
         d psi_est/dt = R2/L2 (Lh i_1d - psi_est)
         d theta/dt   = w1 = p w_m + w_sl,    w_sl = Lh R2 / L2 * i_1q / psi_est
-        i_1d + j i_1q = (i_alpha + j i_beta) exp(-j theta)          (seed 004 eq. 6)
+        i_1d + j i_1q = (i_alpha + j i_beta) exp(-j theta)          (004_..., eq. 6)
 
     Sampled part, at the carrier's valleys and peaks, T_s = 1 / (2 f_pwm):
 
