@@ -20,12 +20,13 @@ POLACH = {"dry": dict(polach_set=1, kA=1.0, kS=0.4, mu0=0.55, A=0.4, B=0.6),
 
 
 # ------------------------------------------------------------------ helpers
-@pytest.fixture
-def contact(shipped_fmus):
+def initialized_instances(fmus, default_name):
+    """A factory ``make(name=default_name, **values)`` of initialised
+    instances, and their closing when the generator ends (a fixture body)."""
     made = []
 
-    def make(name="WheelRailContact", **values):
-        inst = Instance(shipped_fmus[name])
+    def make(name=default_name, **values):
+        inst = Instance(fmus[name])
         made.append(inst)
         inst.initialize(**values)
         return inst
@@ -33,6 +34,11 @@ def contact(shipped_fmus):
     yield make
     for inst in made:
         inst.close()
+
+
+@pytest.fixture
+def contact(shipped_fmus):
+    yield from initialized_instances(shipped_fmus, "WheelRailContact")
 
 
 def v_ref(v):
@@ -333,17 +339,7 @@ def resistance(v):
 
 @pytest.fixture
 def train(shipped_fmus):
-    made = []
-
-    def make(name="TrainMass", **values):
-        inst = Instance(shipped_fmus[name])
-        made.append(inst)
-        inst.initialize(**values)
-        return inst
-
-    yield make
-    for inst in made:
-        inst.close()
+    yield from initialized_instances(shipped_fmus, "TrainMass")
 
 
 def test_resistance_matches_the_parameters_totals(train):
