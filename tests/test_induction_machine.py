@@ -102,3 +102,29 @@ def test_breakdown_torque(machine_fmu):
     for ds in (-0.3, 0.3):
         t2, y2, _, _ = run_at_slip(machine_fmu, s_k * (1 + ds))
         assert np.mean(y2["machine.M"]) < np.mean(y["machine.M"])
+
+
+def test_machine_data_are_declared_once_for_machine_controller_and_drive():
+    """InductionMachine, VectorControl and AsyncMotorDrive take the machine data
+    from one record: the same defaults, units, bounds and types, and the
+    defaults are the equivalent circuit this file checks against."""
+    from components.electrical.async_motor_drive import AsyncMotorDrive
+    from components.electrical.machine_data import INDUCTION_MACHINE_DATA, machine_parameters
+    from components.electrical.vector_control import VectorControl
+    from tracdyn.dsl.declarations import declarations_of
+
+    circuit = dict(R1=R1, R2=R2, L1s=L1S, L2s=L2S, Lh=LH, p=P)
+    for cls, names in [(InductionMachine, "R1 R2 L1s L2s Lh p J"),
+                       (VectorControl, "R1 R2 L1s L2s Lh p psi_rN w_base I_max"),
+                       (AsyncMotorDrive, "R1 R2 L1s L2s Lh p J psi_rN w_base I_max")]:
+        declared = declarations_of(cls)
+        for name in names.split():
+            default, record = INDUCTION_MACHINE_DATA[name]
+            decl = declared[name]
+            expected_min = record.get("min", 0 if record.get("positive") else None)
+            assert (decl.default, decl.unit, decl.type, decl.min, decl.max) == (
+                default, record.get("unit", ""), record.get("type", float), expected_min,
+                record.get("max")), (cls.__name__, name)
+            assert decl.default == circuit.get(name, decl.default), (cls.__name__, name)
+    with pytest.raises(KeyError, match="J"):
+        machine_parameters("R1 R2", J="Rotor inertia (model)")
