@@ -1,16 +1,16 @@
 """Asynchronous traction motor on a PWM inverter with vector control, as one FMU."""
 import sympy
 
-from tracdyn.dsl import Component, Flange, Input, Output, Parameter, connect, fmu
+from tracdyn.dsl import Flange, Input, Output, Parameter, connect, fmu
 
 from components.electrical.induction_machine import InductionMachine
 from components.electrical.inverter import Inverter
-from components.electrical.machine_data import (machine_modifiers, machine_parameter,
+from components.electrical.machine_data import (PartialMachineData, machine_parameter,
                                                  machine_parameters)
 from components.electrical.vector_control import VectorControl
 
 
-class AsyncMotorDrive(Component):
+class AsyncMotorDrive(PartialMachineData):
     """Vector control -> two-level PWM inverter -> induction machine, with the
     fast electrical dynamics integrated inside one FMU (the complex model of
     ``002_a2bc1d01783b52c5.txt``, the drive of ``004_0d9e15c355f31bea.txt``).
@@ -57,7 +57,7 @@ class AsyncMotorDrive(Component):
     psi_r = Output(unit="Wb", description="Rotor flux magnitude of the machine")
 
     def subcomponents(self):
-        machine = machine_modifiers(self)
+        machine = self.machine_modifiers()
         u_limit = sympy.Piecewise((0.5, sympy.Eq(self.injection, 0)), (1 / sympy.sqrt(3), True))
         return {
             "control": VectorControl(**machine, psi_rN=self.psi_rN, w_base=self.w_base,

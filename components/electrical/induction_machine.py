@@ -2,14 +2,14 @@
 (``004_0d9e15c355f31bea.txt``, eqs (3)-(5))."""
 import sympy
 
-from tracdyn.dsl import Component, Eq, Flange, Input, Output, Variable, der, fmu
+from tracdyn.dsl import Eq, Flange, Input, Output, Variable, der, fmu
 
-from components.electrical.machine_data import machine_parameters
+from components.electrical.machine_data import PartialMachineData, machine_parameters
 
 SQRT3 = sympy.sqrt(3)
 
 
-class InductionMachine(Component):
+class InductionMachine(PartialMachineData):
     """Squirrel-cage induction machine with its rotor inertia, in the stator
     (alpha, beta) frame, amplitude-invariant Clarke transform::
 

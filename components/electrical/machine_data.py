@@ -3,14 +3,16 @@
 
 ``InductionMachine`` (the machine), ``VectorControl`` (the controller's model
 of the machine) and ``AsyncMotorDrive`` (both in one FMU) take these
-declarations with ``machine_parameters``, so default, unit, bounds and type
-of a datum cannot differ between them. Defaults: the equivalent circuit of a
+declarations with ``machine_parameters`` and inherit
+``PartialMachineData``, so default, unit, bounds and type of a datum cannot
+differ between them (and the builder, which fingerprints the files of a
+component's classes, rebuilds their FMUs when the record changes). Defaults: the equivalent circuit of a
 1.6 MW, 4-pole Taurus-like traction motor (PARAMETERS.md 3.1/3.2, EST);
 p = 3 reproduces the 76 Hz at 154 rad/s of Dybala, "The electromagnetically
 excited resonance of the pinion in fully-suspended drive of a locomotive..."
 (2021, ``002_a2bc1d01783b52c5.txt``).
 """
-from tracdyn.dsl import Parameter
+from tracdyn.dsl import Component, Parameter
 
 # name: (default, keyword arguments of Parameter); the description is the machine's
 INDUCTION_MACHINE_DATA = {
@@ -57,7 +59,13 @@ def machine_parameters(names: str, **descriptions: str) -> tuple[Parameter, ...]
     return tuple(machine_parameter(name, descriptions.get(name)) for name in names.split())
 
 
-def machine_modifiers(component, names=EQUIVALENT_CIRCUIT) -> dict:
-    """``{name: component.name}`` for the named data: binds a sub-component's
-    machine data to those of the assembly that holds it."""
-    return {name: getattr(component, name) for name in names}
+class PartialMachineData(Component):
+    """A component parameterised by the induction-machine record (not exported).
+
+    Its class body declares the data it needs with ``machine_parameters``;
+    ``machine_modifiers()`` binds a sub-component's data to its own."""
+
+    def machine_modifiers(self, names=EQUIVALENT_CIRCUIT) -> dict:
+        """``{name: self.name}`` for the named data (default: the equivalent
+        circuit), as modifiers of a sub-component."""
+        return {name: getattr(self, name) for name in names}

@@ -1,10 +1,11 @@
 """Indirect rotor-flux-oriented vector control of an induction machine."""
 import sympy
 
-from tracdyn.dsl import (Assign, Component, Discrete, Eq, Input, Output, Parameter, Sample,
+from tracdyn.dsl import (Assign, Discrete, Eq, Input, Output, Parameter, Sample,
                          Variable, der, fmu)
 
-from components.electrical.machine_data import machine_parameter, machine_parameters
+from components.electrical.machine_data import (PartialMachineData, machine_parameter,
+                                                 machine_parameters)
 
 SQRT3 = sympy.sqrt(3)
 
@@ -13,7 +14,7 @@ def _clip(x, lo, hi):
     return sympy.Min(sympy.Max(x, lo), hi)
 
 
-class VectorControl(Component):
+class VectorControl(PartialMachineData):
     """Indirect rotor-flux-oriented (field-oriented) current control with
     field weakening, the scheme the CTU papers call "indirect torque control"
     (Dybala 2021, ``002_a2bc1d01783b52c5.txt`` Fig. 4; Fridrichovsky,
