@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from tracdyn.instance import FMICallException, FmuInstance, refusal
+from tracdyn.instance import FmuInstance, refusal
 
 R_WHEEL = 0.575
 V_EPS = 0.1
