@@ -57,7 +57,7 @@ from sympy import Abs, Piecewise, atan, exp, log, pi, sqrt
 
 from tracdyn.dsl import (Calculated, Check, Component, Eq, Flange, FlangeT, Input, Output,
                          Parameter, Variable, fmu)
-from tracdyn.dsl.functions import table2d
+from tracdyn.dsl.functions import lagrange_weights, select, smooth_positive, table2d
 
 # ---------------------------------------------------------------- Kalker's c11
 # Kalker (1990) Table E3 as transcribed in PARAMETERS.md 1.3; a = semi-axis in
@@ -97,31 +97,12 @@ def kalker_abscissa(a, b):
     return Piecewise((a / b, a <= b), (2 - b / a, True))
 
 
-def lagrange_weights(x, nodes):
-    """Lagrange basis polynomials of ``nodes`` at x: exactly 1 and 0 at the nodes."""
-    weights = []
-    for j, xj in enumerate(nodes):
-        w = sympy.Integer(1)
-        for m, xm in enumerate(nodes):
-            if m != j:
-                w *= (x - xm) / sympy.nsimplify(xj - xm)
-        weights.append(w)
-    return weights
-
-
 def kalker_c11(a, b, nu):
     """c11 from Kalker's table: linear in a/b (b/a), quadratic in nu through
     the table's three columns (exact at nu = 0, 0.25, 0.5)."""
     x = kalker_abscissa(a, b)
     nodes = [sympy.nsimplify(n) for n in KALKER_NU]
     return sum(w * kalker_table(x, n) for w, n in zip(lagrange_weights(nu, nodes), nodes))
-
-
-def select(k, options):
-    """``options[k - 1]`` for an Integer parameter k = 1 .. n (the C code
-    evaluates only the selected option)."""
-    return sympy.Piecewise(*[(o, sympy.Eq(k, j)) for j, o in enumerate(options[:-1], start=1)],
-                           (options[-1], True))
 
 
 # ------------------------------------------------------------- regularisation
@@ -133,11 +114,6 @@ POLACH_SETS = {           # kA, kS, mu0, A, B [s/m]; PARAMETERS.md 1.2 / 8(c)
     1: (1.00, 0.40, 0.55, 0.40, 0.60),    # dry
     2: (0.30, 0.10, 0.30, 0.40, 0.20),    # wet
 }
-
-
-def smooth_positive(x, eps):
-    """(x + sqrt(x**2 + eps**2)) / 2: x for x >> eps, eps/2 at 0, > 0 always."""
-    return (x + sqrt(x ** 2 + eps ** 2)) / 2
 
 
 class WheelRailContact(Component):
