@@ -15,11 +15,10 @@ import numpy as np
 
 from ..graph import strongly_connected_components, topological_order
 from .errors import TopologyError
-from .wiring import units_agree
+from .wiring import Connection, InputValue, Signal, units_agree
 
 if TYPE_CHECKING:                   # topology.py imports this module
     from .topology import Topology
-    from .wiring import Connection, InputValue, Signal
 
 TYPE_CLASS = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer",
               "Boolean": "Boolean", "String": "String"}
