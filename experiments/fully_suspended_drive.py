@@ -30,6 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from experiments import published  # noqa: E402
 from tracdyn import drives  # noqa: E402
 from tracdyn.analysis.identify import (TargetSet, check_characters,  # noqa: E402
                                        default_tolerance, identify, invariance_directions,
@@ -68,7 +69,7 @@ READINGS = [
     "mode 7 move with it); the other parameters stay at their identified values along Table 4",
     "Table 2's 'A towards B' = the element between A and B is strained (strain-energy share), "
     "'dominant oscillations of a mass' = that mass's kinetic share; 'less: ...' = a minor share "
-    "(bounds in tracdyn.drives.TABLE2)",
+    "(bounds in experiments.published.TABLE2)",
     "modes 4 and 6 'wheel-set towards hollow shaft' are read as the hollow-shaft joints swinging "
     "against a resting wheel set (see Conflicts)",
     "published values are rounded to 1 Hz: tolerance 1 Hz or 0.5 %, whichever is larger",
@@ -85,13 +86,13 @@ def compare_tables(chain_of):
     """Table 1 and Table 4 rows: published, ours, difference, tolerance."""
     f = frequencies(chain_of(1.0))
     t1 = []
-    for k, pub in enumerate(drives.TABLE1_HZ):
+    for k, pub in enumerate(published.TABLE1_HZ):
         tol = default_tolerance(pub)
         t1.append({"mode": k + 1, "published_hz": pub, "ours_hz": float(f[k]),
                    "difference_hz": float(f[k] - pub), "tolerance_hz": tol,
                    "ok": bool(abs(f[k] - pub) <= tol)})
     t4 = []
-    for pct, f5, f7 in drives.TABLE4:
+    for pct, f5, f7 in published.TABLE4:
         g = frequencies(chain_of(pct / 100))
         row = {"k_R_percent": pct, "f5_hz": float(g[4]), "f7_hz": float(g[6]),
                "f5_published_hz": float(f5), "f7_published_hz": float(f7),
@@ -113,10 +114,10 @@ def rotor_shaft_shares(t4):
     """Strain share of k_R in modes 5 and 7: ours (exact) and as implied by
     the published slope, s = 2 d ln f / d ln k_R (central differences of the
     rounded published values; one-sided at the ends)."""
-    pct = np.array([r[0] for r in drives.TABLE4], float)
+    pct = np.array([r[0] for r in published.TABLE4], float)
     out = []
     for m in (5, 7):
-        pub = np.array([r[1 if m == 5 else 2] for r in drives.TABLE4], float)
+        pub = np.array([r[1 if m == 5 else 2] for r in published.TABLE4], float)
         implied = 2 * np.gradient(np.log(pub), np.log(pct))
         ours = [drives.fully_suspended_drive(p / 100).modes()[m - 1].strain[drives.K_R_INDEX]
                 for p in pct]
@@ -178,7 +179,7 @@ def equivalent_drives(values, tg):
     """Drives the data cannot tell from the stored one: the exact transforms
     (scale, gear ratio) and refits with other fixed J_rotor, J_pinion."""
     base = np.sort(np.concatenate([frequencies(drives.fully_suspended_drive(r / 100))
-                                   for r, _, _ in drives.TABLE4]))
+                                   for r, _, _ in published.TABLE4]))
     out = []
     s = 110.5 / values["J_wheel"]
     scaled = {k: (v if k == "ratio" else v * s) for k, v in values.items()}
@@ -188,13 +189,13 @@ def equivalent_drives(values, tg):
     for label, v in (("all inertias and stiffnesses x 110.5/125 (J_wheel 110.5)", scaled),
                      ("gear ratio 3.4, motor-side values x (3.9/3.4)^2", regeared)):
         f = np.sort(np.concatenate([frequencies(drives.fully_suspended_drive(r / 100, **v))
-                                    for r, _, _ in drives.TABLE4]))
+                                    for r, _, _ in published.TABLE4]))
         out.append({"change": label, "values": v,
                     "largest_frequency_change_hz": float(np.max(np.abs(f - base)))})
     # the near-invariances: refit the identified parameters to the stored drive's own
     # frequencies (all 6 elastic modes at all 14 k_R rows) with other J_rotor, J_pinion
     own = []
-    for pct, _, _ in drives.TABLE4:
+    for pct, _, _ in published.TABLE4:
         g = frequencies(drives.fully_suspended_drive(pct / 100))
         own.append(TargetSet(f"own_kR{pct}", {k + 1: float(g[k]) for k in range(1, len(g))},
                              {"k_R": pct / 100}))
@@ -203,25 +204,25 @@ def equivalent_drives(values, tg):
         res = identify(model, own, starts=0, x0=dict(values))
         v = res.values
         f = np.sort(np.concatenate([frequencies(drives.fully_suspended_drive(r / 100, **v))
-                                    for r, _, _ in drives.TABLE4]))
+                                    for r, _, _ in published.TABLE4]))
         t1, t4 = compare_tables(lambda k, v=v: drives.fully_suspended_drive(k, **v))
         out.append({"change": f"J_rotor {J_rotor}, J_pinion {J_pinion}, the rest refitted",
                     "values": v, "largest_frequency_change_hz": float(np.max(np.abs(f - base))),
                     "worst_error_in_tolerances": worst_ratio(t1, t4),
                     "characters_ok": bool(all(c["ok"] for c in check_characters(
-                        drives.fully_suspended_drive(**v), drives.TABLE2))),
+                        drives.fully_suspended_drive(**v), published.TABLE2))),
                     "J_gear_plus_hollow_shaft": v["J_gear"] + v["J_hs_a"] + v["J_hs_b"]})
     return out
 
 
 def run(out_dir=OUT, starts=8, seed=0):
     out_dir = Path(out_dir)
-    tg = drives.targets()
+    tg = published.targets()
     values = drives.fully_suspended_parameters()
 
     # 1. identification from random starts (the fixed parameters held), against the stored drive
     model = drives.fully_suspended_model()
-    res = identify(model, tg, drives.TABLE2, starts=starts, seed=seed)
+    res = identify(model, tg, published.TABLE2, starts=starts, seed=seed)
     ident = res.values
     rel = {k: ident[k] / values[k] - 1 for k in values}
     n_found = sum(1 for c, q, ok, _ in res.starts if ok and c <= res.cost * (1 + 1e-3) + 1e-9)
@@ -253,8 +254,8 @@ def run(out_dir=OUT, starts=8, seed=0):
     # 3. Table 2: energy shares
     modes = chain.modes()
     table = mode_table(chain)
-    characters = check_characters(chain, drives.TABLE2)
-    characters_62 = check_characters(PARAMETERS_6_2, drives.TABLE2)
+    characters = check_characters(chain, published.TABLE2)
+    characters_62 = check_characters(PARAMETERS_6_2, published.TABLE2)
     pct, shares = rotor_shaft_shares(t4)
 
     # 4. what the data cannot determine
@@ -266,7 +267,7 @@ def run(out_dir=OUT, starts=8, seed=0):
           for kc in (1e6, 3e6)}
     gear_hs = values["J_gear"] + values["J_hs_a"] + values["J_hs_b"]
     alt = next(e for e in equivalent if e["change"].startswith("J_rotor 25.0"))
-    r08 = identify(drives.fully_suspended_model().with_fixed(J_pinion=0.8), tg, drives.TABLE2,
+    r08 = identify(drives.fully_suspended_model().with_fixed(J_pinion=0.8), tg, published.TABLE2,
                    starts=0, x0=dict(values)).values
     j08 = r08["J_gear"] + r08["J_hs_a"] + r08["J_hs_b"]
     conflicts = [
@@ -305,7 +306,7 @@ def run(out_dir=OUT, starts=8, seed=0):
         "worst_error_in_tolerances": worst_ratio(t1, t4),
         "all_within_tolerance": bool(all(r["ok"] for r in t1) and all(r["ok"] for r in t4)),
         "parameters": params,
-        "modes": [{**row, "table2": next((c.description for c in drives.TABLE2
+        "modes": [{**row, "table2": next((c.description for c in published.TABLE2
                                           if c.mode == row["mode"]), "own free rotation"),
                    "dominant_inertia": modes[k].dominant,
                    "dominant_coupling": modes[k].dominant_coupling if k else "",

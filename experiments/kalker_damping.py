@@ -214,7 +214,7 @@ def _outside(ours, published):
 def _descriptions(free):
     """Each free mode: the paper's Table 2 description next to our dominant
     inertia and coupling (none for the rigid-body mode, which strains nothing)."""
-    from tracdyn.drives import TABLE2
+    from .published import TABLE2
     out = []
     for k, m in enumerate(free):
         paper = next((c.description for c in TABLE2 if c.mode == k + 1),

@@ -1,5 +1,6 @@
 """Model updating of torsion chains (tracdyn.analysis.identify) and the project's
-fully-suspended drive identified from seeds 001/002 (tracdyn.drives).
+fully-suspended drive identified from seeds 001/002 (tracdyn.drives; the published
+tables in experiments.published).
 
 Published values: S001/S002 Table 1 (free frequencies), S002 Table 4 (modes 5
 and 7 with the rotor-shaft stiffness scaled 80 ... 210 %), Table 2 (mode
@@ -7,6 +8,7 @@ descriptions); tolerance max(1 Hz, 0.5 %)."""
 import numpy as np
 import pytest
 
+from experiments import published
 from tracdyn import drives
 from tracdyn.analysis.identify import (ChainModel, ModeCharacter, Param, Problem, TargetSet,
                                        check_characters, default_tolerance, eigen_sensitivities,
@@ -138,12 +140,12 @@ def test_the_undetermined_directions_are_found():
 def test_the_drive_reproduces_table1():
     f = drives.fully_suspended_drive().natural_frequencies()[0]
     assert len(f) == 7 and np.all(np.diff(f) > 0)
-    for ours, pub in zip(f, drives.TABLE1_HZ):
+    for ours, pub in zip(f, published.TABLE1_HZ):
         assert abs(ours - pub) <= default_tolerance(pub), (ours, pub)
 
 
 def test_the_drive_reproduces_table4():
-    for pct, f5, f7 in drives.TABLE4:
+    for pct, f5, f7 in published.TABLE4:
         f = drives.fully_suspended_drive(pct / 100).natural_frequencies()[0]
         assert abs(f[4] - f5) <= default_tolerance(f5), (pct, f[4], f5)
         assert abs(f[6] - f7) <= default_tolerance(f7), (pct, f[6], f7)
@@ -151,7 +153,7 @@ def test_the_drive_reproduces_table4():
 
 def test_the_drive_has_the_table2_mode_characters():
     chain = drives.fully_suspended_drive()
-    checks = check_characters(chain, drives.TABLE2)
+    checks = check_characters(chain, published.TABLE2)
     assert all(c["ok"] for c in checks), [c for c in checks if not c["ok"]]
     modes = chain.modes()
     K_R = drives.K_R_INDEX
@@ -170,7 +172,7 @@ def test_the_drive_has_the_table2_mode_characters():
                         Coupling(7.5e7), Coupling(1.83e5), Coupling(7.04e6)], list(drives.NAMES))
     old.couplings = [Coupling(c.c, c.d, c.ratio, n) for c, n in zip(old.couplings,
                                                                       drives.COUPLING_NAMES)]
-    assert not all(c["ok"] for c in check_characters(old, drives.TABLE2))
+    assert not all(c["ok"] for c in check_characters(old, published.TABLE2))
 
 
 def test_the_rotor_shaft_slope_agrees_with_table4():
@@ -178,7 +180,7 @@ def test_the_rotor_shaft_slope_agrees_with_table4():
     step against the share of the stored drive."""
     chain = drives.fully_suspended_drive()
     modes = chain.modes()
-    table = {pct: (f5, f7) for pct, f5, f7 in drives.TABLE4}
+    table = {pct: (f5, f7) for pct, f5, f7 in published.TABLE4}
     for m, col in ((5, 0), (7, 1)):
         slope = np.log(table[110][col] / table[90][col]) / np.log(110 / 90)
         assert abs(2 * slope - modes[m - 1].strain[drives.K_R_INDEX]) < 0.05
@@ -190,7 +192,7 @@ def test_the_undetermined_directions_of_the_drive():
     full = drives.fully_suspended_model(fixed=())
     values = drives.fully_suspended_parameters()
     p = full.full(values=values)
-    S, _, names = sensitivity_matrix(full, p, drives.targets())
+    S, _, names = sensitivity_matrix(full, p, published.targets())
     s, dirs = undetermined_directions(S, names, rtol=1e-4)
     assert len(dirs) == 4
     assert np.sum(s / s[0] < 1e-10) == 3
@@ -216,7 +218,7 @@ def test_the_stored_drive_is_the_identified_one():
     rng = np.random.default_rng(7)
     values = drives.fully_suspended_parameters()
     x0 = {k: v * (1 + rng.choice([-1, 1]) * rng.uniform(0.1, 0.3)) for k, v in values.items()}
-    res = identify(model, drives.targets(), drives.TABLE2, starts=0, x0=x0)
+    res = identify(model, published.targets(), published.TABLE2, starts=0, x0=x0)
     assert res.success and res.max_ratio < 0.35
     for k, v in values.items():
         assert np.isclose(res.values[k], v, rtol=2e-3), (k, res.values[k], v)
@@ -238,7 +240,7 @@ def test_the_drive_options():
 
 @pytest.mark.slow
 def test_identification_from_random_starts_finds_the_stored_drive():
-    res = identify(drives.fully_suspended_model(), drives.targets(), drives.TABLE2, starts=12,
+    res = identify(drives.fully_suspended_model(), published.targets(), published.TABLE2, starts=12,
                    seed=11)
     assert res.success
     for k, v in drives.fully_suspended_parameters().items():

@@ -50,16 +50,18 @@ k_axle             7.9673e6   N m/rad     identified (PARAMETERS.md 6.1: 5.5e6-1
 
 The drive reproduces Table 1 and all 28 values of Table 4 within 1 Hz or
 0.5 % (worst: 0.3 of that band) and has the Table 2 mode characters
-(``TABLE2``; energy shares in the report). It supersedes PARAMETERS.md 6.2,
-whose frequencies are close but whose mode 5 has only 24 % of its strain
-energy in the rotor shaft (Table 4 needs about 55 %: at 150 % k_R it gives
-608 Hz instead of 642 Hz). The free chain has no damping (the seeds' basic
-model); add it per coupling (``Coupling.d``) or as an extra matrix
-(``TorsionChain.damped_modes``).
+(energy shares in the report). It supersedes PARAMETERS.md 6.2, whose
+frequencies are close but whose mode 5 has only 24 % of its strain energy in
+the rotor shaft (Table 4 needs about 55 %: at 150 % k_R it gives 608 Hz
+instead of 642 Hz). The published tables themselves (``TABLE1_HZ``,
+``TABLE4``, ``TABLE2`` and their identification targets) live with the
+studies that compare with them, in ``experiments/published.py``. The free
+chain has no damping (the seeds' basic model); add it per coupling
+(``Coupling.d``) or as an extra matrix (``TorsionChain.damped_modes``).
 """
 from __future__ import annotations
 
-from .analysis.identify import ChainModel, ModeCharacter, Param, TargetSet
+from .analysis.identify import ChainModel, Param
 from .analysis.torsion import Coupling, TorsionChain
 
 NAMES = ["rotor", "pinion", "gear", "hs_a", "hs_b", "wheel_a", "wheel_b"]
@@ -68,14 +70,6 @@ K_R_INDEX = 0            # the rotor shaft k_R in ``chain.couplings``
 MESH_INDEX = 1           # the gear mesh (ratio != 1)
 WHEEL_INDICES = (5, 6)   # the wheels in ``chain.inertias``
 PINION_INDEX = 1
-
-# published values: seed 001 / 002 Table 1 (Hz) and seed 002 Table 4 (k_R in % of k_R0, f5, f7
-# in Hz)
-TABLE1_HZ = (0.0, 6.0, 57.0, 337.0, 572.0, 857.0, 2403.0)
-TABLE4 = ((80, 540, 2355), (90, 556, 2378), (100, 572, 2403), (110, 589, 2428),
-          (120, 603, 2452), (130, 617, 2477), (140, 630, 2501), (150, 642, 2525),
-          (160, 653, 2548), (170, 665, 2573), (180, 675, 2597), (190, 685, 2621),
-          (200, 694, 2646), (210, 702, 2668))
 
 # the stored (identified) drive; see the module docstring for how each was fixed
 FULLY_SUSPENDED = {
@@ -174,48 +168,3 @@ def fully_suspended_model(fixed=tuple(FIXED)) -> ChainModel:
                FULLY_SUSPENDED[p.name] if p.name in fixed else None, p.unit, p.source)
          for p in P]
     return ChainModel(fully_suspended_drive(), P)
-
-
-def table1_target() -> TargetSet:
-    return TargetSet("table1", {k + 1: f for k, f in enumerate(TABLE1_HZ)},
-                     source="S001 Table 1, S002 Table 1")
-
-
-def table4_targets(include_base=False) -> list[TargetSet]:
-    """One target set per row of S002 Table 4 (modes 5 and 7 with k_R scaled);
-    the 100 % row repeats Table 1 and is left out unless ``include_base``."""
-    return [TargetSet(f"table4_kR{pct}", {5: float(f5), 7: float(f7)}, {"k_R": pct / 100.0},
-                      source="S002 Table 4")
-            for pct, f5, f7 in TABLE4 if include_base or pct != 100]
-
-
-def targets() -> list[TargetSet]:
-    """Table 1 and Table 4 of the seeds, as identification targets."""
-    return [table1_target()] + table4_targets()
-
-
-# Table 2 (S001 and S002, identical) as energy-share bounds. "A towards B" = the element between A
-# and B strained, "dominant oscillations of a mass" = that mass's kinetic share. Bounds are loose
-# on purpose: they say what the description says, not what a particular fit gives.
-TABLE2 = [
-    ModeCharacter(2, "wheel-set towards hollow shaft",
-                  strain_min={"coupling": 0.9}, kinetic_min={("wheel_a", "wheel_b"): 0.3},
-                  strain_max={"axle": 0.1}, source="S001/S002 Table 2"),
-    ModeCharacter(3, "wheels of wheel-set (against each other through the axle)",
-                  strain_min={"axle": 0.9}, kinetic_min={("wheel_a", "wheel_b"): 0.9},
-                  source="S001/S002 Table 2"),
-    ModeCharacter(4, "wheel-set towards hollow shaft; less: pinion towards rotor",
-                  kinetic_min={("hs_a", "hs_b"): 0.5},
-                  strain_min={"rotor_shaft": 0.05}, strain_max={"rotor_shaft": 0.5},
-                  source="S001/S002 Table 2"),
-    ModeCharacter(5, "pinion towards rotor",
-                  strain_min={"rotor_shaft": 0.5}, source="S001/S002 Table 2; S002 Table 4 slope"),
-    ModeCharacter(6, "hollow shaft joints; less: wheel-set towards hollow shaft, gear wheel "
-                     "towards hollow shaft",
-                  kinetic_min={("hs_a", "hs_b"): 0.7}, strain_min={"hollow_shaft": 0.4,
-                                                                  "gear_hs": 0.05},
-                  strain_max={"rotor_shaft": 0.1}, source="S001/S002 Table 2"),
-    ModeCharacter(7, "pinion towards rotor; pinion towards gear wheel",
-                  kinetic_min={"pinion": 0.5}, strain_min={"mesh": 0.3, "rotor_shaft": 0.1},
-                  source="S001/S002 Table 2; S002 Table 4 slope"),
-]
