@@ -21,23 +21,22 @@ Writes results/kalker_damping/{summary.json, *.csv, *.png, report.md}.
 """
 from __future__ import annotations
 
-import argparse
-import math
-import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from experiments import study
+from experiments.published import TABLE2
+from tracdyn.analysis.modes import plot_mode_shapes
+from tracdyn.analysis.signals import fit_damped_sine
+from tracdyn.analysis.torsion import TorsionChain
+from tracdyn.drives import fully_suspended_drive
 
-from tracdyn.analysis.signals import fit_damped_sine  # noqa: E402
-from tracdyn.analysis.torsion import TorsionChain  # noqa: E402
-from tracdyn.io import atomic_write_json, atomic_write_text  # noqa: E402
-
+STUDY = "kalker_damping"
+OPTIONS = [(("--quick",), {"action": "store_true", "help": "coarser speed grid, fewer checks"})]
+FMU_NAMES = ("Inertia", "SpringDamper", "GearMesh", "Wheel", "WheelRailContact", "TrainMass")
 # contact (PARAMETERS.md 1.4 / 8(c)): Taurus wheel on UIC60, Q = 105 kN
 G, A_EL, B_EL = 80.8e9, 8.1e-3, 5.3e-3
 C11_PAPER = 4.984                      # seed 001
@@ -56,10 +55,24 @@ POLACH_SLOPE = {1: (1.0 + 0.4) / 2, 2: (0.3 + 0.1) / 2}   # (k_A + k_S)/2, PARAM
 C1_TREAD_RANGE_N = (16.1e6, 17.4e6)
 C1_GAUGE_SIDE_N = 13.8e6
 J_WHEEL_RANGE = (120.0, 140.0)         # kg m2, PARAMETERS.md 8a
+# the readings of seed 001 this study chose
+READINGS = [
+    "C1 from the Hertz ellipse of PARAMETERS.md 1.4 (a = 8.1 mm, b = 5.3 mm, G = 80.8 GPa) "
+    "with the paper's c11 = 4.984; the paper gives no geometry",
+    "retuning = the speed above which the wheelset (anti-phase wheel) mode is an "
+    "oscillating complex pair instead of two real eigenvalues",
+    "the contact damping acts against the rolling speed v/r: a damper to ground per "
+    "wheel in the linear analysis; in the co-simulation the contact FMUs (creep "
+    "(r w - v)/v_ref, Kalker's or Polach's law) act between the wheels and the "
+    "wheelset's share of the locomotive (87 t / 4)",
+    "damping ratio of the wheelset mode in the figure: shown while it oscillates; below "
+    "the retuning speed it is overdamped (two real eigenvalues)",
+    "mode 2 with contact: the lowest oscillating mode, reported at 10 km/h",
+]
 
 
 def load_drive() -> TorsionChain:
-    from tracdyn.drives import fully_suspended_drive
+    """The project's fully-suspended drive (tracdyn.drives), undamped."""
     return fully_suspended_drive()
 
 
@@ -214,7 +227,6 @@ def _outside(ours, published):
 def _descriptions(free):
     """Each free mode: the paper's Table 2 description next to our dominant
     inertia and coupling (none for the rigid-body mode, which strains nothing)."""
-    from .published import TABLE2
     out = []
     for k, m in enumerate(free):
         paper = next((c.description for c in TABLE2 if c.mode == k + 1),
@@ -261,8 +273,9 @@ def _plausibility(interval, factor):
     }
 
 
-def run(out_dir=ROOT / "results" / "kalker_damping", fmu_dir=ROOT / "fmus", quick=False):
-    out_dir, fmu_dir = Path(out_dir), Path(fmu_dir)
+def run(fmu_dir=study.FMU_DIR, quick=False) -> study.Outcome:
+    """The free modes, the speed sweeps of the three c11 cases, their
+    retuning speeds and common C1 factor, and the co-simulation checks."""
     chain = load_drive()
     free = chain.modes()
     free_hz = [m.frequency_hz for m in free]
@@ -277,13 +290,44 @@ def run(out_dir=ROOT / "results" / "kalker_damping", fmu_dir=ROOT / "fmus", quic
         retune[case] = retuning_speed(chain, c1)
         mode2[case] = {v: mode2_with_contact(chain, c1, v) for v in (10.0, 50.0, 100.0, 200.0)}
     interval, common = common_factor(chain, retune)
-    factor = common["factor"] if common else None
+    checks = time_domain_checks(chain, Path(fmu_dir), quick)
 
-    # co-simulation checks (c11/4, above its retuning speed)
-    from tracdyn.builder import build_fmu, discover_exports
-    exports = {e.name: e for e in discover_exports("components")}
-    for name in ("Inertia", "SpringDamper", "GearMesh", "Wheel", "WheelRailContact", "TrainMass"):
-        build_fmu(exports[name], fmu_dir)
+    summary = {
+        "study": STUDY,
+        "drive": "tracdyn.drives.fully_suspended_drive",
+        "free_frequencies_hz": free_hz,
+        "published_free_frequencies_hz": PUBLISHED["free_frequencies_hz"],
+        "free_frequency_differences_hz": [f - p for f, p in
+                                          zip(free_hz, PUBLISHED["free_frequencies_hz"])],
+        "free_mode_descriptions": _descriptions(free),
+        "contact": {"G_Pa": G, "a_m": A_EL, "b_m": B_EL, "c11": C11_PAPER, "r_m": R_WHEEL,
+                    "C1_N": C1_HERTZ, "damping_law": "b = C1 r^2 / v at each wheel (eq. 7)"},
+        "retuning_speed_kmh": retune,
+        "published_retuning_speed_kmh": PUBLISHED["retuning_speed_kmh"],
+        "retuning_speed_difference_kmh": {c: _outside(retune[c], PUBLISHED["retuning_speed_kmh"][c])
+                                          for c in CASES},
+        "mode2_with_contact_hz": mode2["c11"][10.0],
+        "mode2_difference_hz": mode2["c11"][10.0] - PUBLISHED["mode2_hz"][1],
+        "mode2_with_contact_by_case_hz": {c: {str(v): f for v, f in d.items()} for c, d in
+                                          mode2.items()},
+        "published_mode2_hz": PUBLISHED["mode2_hz"],
+        "common_c1_factor": _common_factor_summary(interval, common),
+        "time_domain_checks": checks,
+        "readings": READINGS,
+    }
+    tables = {f"speed_sweep_{case.replace('/', '_')}.csv": df.to_csv(index=False)
+              for case, df in sweeps.items()}
+    figures = {"free_modes.png": lambda path: plot_mode_shapes(
+                   free, chain.names, path,
+                   title="Free modes of the fully-suspended drive (Table 1)"),
+               "damping_vs_speed.png": lambda path: _plot_damping(sweeps, path)}
+    return study.Outcome(summary, tables, figures)
+
+
+def time_domain_checks(chain, fmu_dir, quick=False) -> list[dict]:
+    """Co-simulations at c11/4, above its retuning speed: the decay of the
+    wheelset mode against the linear prediction with the law's small-creep slope."""
+    study.ensure_fmus(FMU_NAMES, fmu_dir)
     checks = []
     # (speed, law, Polach set, kick): Kalker's law at three speeds with a large kick (creep up to
     # about 1 %), Polach's nonlinear law with a kick small enough for its initial slope
@@ -302,68 +346,25 @@ def run(out_dir=ROOT / "results" / "kalker_damping", fmu_dir=ROOT / "fmus", quic
         sim["decay_error"] = (sim["decay_sim"] / sim["decay_lin"] - 1) if ws else None
         sim["within_10_percent"] = bool(ws is not None and abs(sim["decay_error"]) < 0.1)
         checks.append(sim)
-
-    summary = {
-        "study": "kalker_damping",
-        "drive": "tracdyn.drives.fully_suspended_drive",
-        "free_frequencies_hz": free_hz,
-        "published_free_frequencies_hz": PUBLISHED["free_frequencies_hz"],
-        "free_frequency_differences_hz": [f - p for f, p in
-                                          zip(free_hz, PUBLISHED["free_frequencies_hz"])],
-        "free_mode_descriptions": _descriptions(free),
-        "contact": {"G_Pa": G, "a_m": A_EL, "b_m": B_EL, "c11": C11_PAPER, "r_m": R_WHEEL,
-                    "C1_N": C1_HERTZ, "damping_law": "b = C1 r^2 / v at each wheel (eq. 7)"},
-        "retuning_speed_kmh": retune,
-        "published_retuning_speed_kmh": PUBLISHED["retuning_speed_kmh"],
-        "retuning_speed_difference_kmh": {c: _outside(retune[c], PUBLISHED["retuning_speed_kmh"][c])
-                                          for c in CASES},
-        "mode2_with_contact_hz": mode2["c11"][10.0],
-        "mode2_difference_hz": mode2["c11"][10.0] - PUBLISHED["mode2_hz"][1],
-        "mode2_with_contact_by_case_hz": {c: {str(v): f for v, f in d.items()} for c, d in
-                                          mode2.items()},
-        "published_mode2_hz": PUBLISHED["mode2_hz"],
-        "common_c1_factor": {"factors_meeting_all_three": list(interval) if interval else None,
-                             "chosen": factor,
-                             "retuning_speed_kmh_at_chosen": common["retuning_speed_kmh"]
-                             if common else None,
-                             "C1_N": C1_HERTZ * factor if factor else None,
-                             "equivalent_wheel_inertia_factor": 1 / factor ** 2 if factor else None,
-                             "plausibility": _plausibility(interval, factor),
-                             "note": "retuning speeds scale with C1 / sqrt(k_axle J_wheel), so a "
-                                     "factor f on C1 equals a factor 1/f^2 on the wheel inertia "
-                                     "for the retuning (the free frequencies would move, though)"},
-        "time_domain_checks": checks,
-        "readings": [
-            "C1 from the Hertz ellipse of PARAMETERS.md 1.4 (a = 8.1 mm, b = 5.3 mm, G = 80.8 GPa) "
-            "with the paper's c11 = 4.984; the paper gives no geometry",
-            "retuning = the speed above which the wheelset (anti-phase wheel) mode is an "
-            "oscillating complex pair instead of two real eigenvalues",
-            "the contact damping acts against the rolling speed v/r: a damper to ground per "
-            "wheel in the linear analysis; in the co-simulation the contact FMUs (creep "
-            "(r w - v)/v_ref, Kalker's or Polach's law) act between the wheels and the "
-            "wheelset's share of the locomotive (87 t / 4)",
-            "damping ratio of the wheelset mode in the figure: shown while it oscillates; below "
-            "the retuning speed it is overdamped (two real eigenvalues)",
-            "mode 2 with contact: the lowest oscillating mode, reported at 10 km/h",
-        ],
-    }
-    for case, df in sweeps.items():
-        atomic_write_text(out_dir / f"speed_sweep_{case.replace('/', '_')}.csv", df.to_csv(index=False))
-    atomic_write_json(out_dir / "summary.json", summary)
-    _figures(chain, free, sweeps, out_dir)
-    atomic_write_text(out_dir / "report.md", _report(summary))
-    _print(summary)
-    return summary
+    return checks
 
 
-def _figures(chain, free, sweeps, out_dir):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from tracdyn.analysis.modes import plot_mode_shapes
-    from tracdyn.io import atomic_write_with
-    plot_mode_shapes(free, chain.names, out_dir / "free_modes.png",
-                     title="Free modes of the fully-suspended drive (Table 1)")
+def _common_factor_summary(interval, common) -> dict:
+    factor = common["factor"] if common else None
+    return {"factors_meeting_all_three": list(interval) if interval else None,
+            "chosen": factor,
+            "retuning_speed_kmh_at_chosen": common["retuning_speed_kmh"] if common else None,
+            "C1_N": C1_HERTZ * factor if factor else None,
+            "equivalent_wheel_inertia_factor": 1 / factor ** 2 if factor else None,
+            "plausibility": _plausibility(interval, factor),
+            "note": "retuning speeds scale with C1 / sqrt(k_axle J_wheel), so a "
+                    "factor f on C1 equals a factor 1/f^2 on the wheel inertia "
+                    "for the retuning (the free frequencies would move, though)"}
+
+
+def _plot_damping(sweeps, path):
+    """Damped frequencies and damping ratios against speed, one column per c11 case."""
+    plt = study.pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(13, 7), sharex=True)
     for j, (case, df) in enumerate(sweeps.items()):
         ax_f, ax_z = axes[0, j], axes[1, j]
@@ -386,12 +387,11 @@ def _figures(chain, free, sweeps, out_dir):
         ax_f.grid(alpha=0.3)
         ax_z.grid(alpha=0.3)
     fig.tight_layout()
-    atomic_write_with(out_dir / "damping_vs_speed.png",
-                      lambda tmp: fig.savefig(tmp, format="png", dpi=110))
-    plt.close(fig)
+    study.save_figure(fig, path, dpi=110)
 
 
-def _report(s):
+def report(s) -> str:
+    """report.md: the paper's numbers next to ours, the common C1, the co-simulations."""
     r = s["retuning_speed_kmh"]
     lines = ["# kalker_damping (seed 001)", "",
              f"Drive: `{s['drive']}`; contact C1 = {s['contact']['C1_N'] / 1e6:.2f} MN "
@@ -432,23 +432,22 @@ def _report(s):
     return "\n".join(lines) + "\n"
 
 
-def _print(s):
-    print("kalker_damping (seed 001)")
-    print("  free frequencies [Hz]  paper", s["published_free_frequencies_hz"])
-    print("                         ours ", [round(f, 1) for f in s["free_frequencies_hz"]])
+def console(s) -> str:
+    """The printed summary."""
+    lines = ["kalker_damping (seed 001)",
+             f"  free frequencies [Hz]  paper {s['published_free_frequencies_hz']}",
+             f"                         ours  {[round(f, 1) for f in s['free_frequencies_hz']]}"]
     for case in CASES:
-        print(f"  retuning speed {case:6s} paper {s['published_retuning_speed_kmh'][case]}  "
-              f"ours {s['retuning_speed_kmh'][case]}")
-    print(f"  mode 2 with contact: {s['mode2_with_contact_hz']:.2f} Hz (paper 6 -> 4 Hz)")
-    print(f"  common C1 factor: {s['common_c1_factor']['chosen']}")
+        lines.append(f"  retuning speed {case:6s} paper {s['published_retuning_speed_kmh'][case]}  "
+                     f"ours {s['retuning_speed_kmh'][case]}")
+    lines.append(f"  mode 2 with contact: {s['mode2_with_contact_hz']:.2f} Hz (paper 6 -> 4 Hz)")
+    lines.append(f"  common C1 factor: {s['common_c1_factor']['chosen']}")
     for c in s["time_domain_checks"]:
-        print(f"  co-simulation {c['v_kmh']:.0f} km/h, {c['law']}: decay {c['decay_sim']:.2f} 1/s, "
-              f"linear {c['decay_lin']:.2f} 1/s ({100 * c['decay_error']:+.1f} %)")
+        lines.append(f"  co-simulation {c['v_kmh']:.0f} km/h, {c['law']}: decay "
+                     f"{c['decay_sim']:.2f} 1/s, linear {c['decay_lin']:.2f} 1/s "
+                     f"({100 * c['decay_error']:+.1f} %)")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--quick", action="store_true", help="coarser speed grid, fewer checks")
-    args = parser.parse_args()
-    run(quick=args.quick)
+    study.main(__name__)

@@ -4,25 +4,19 @@ embedded solvers, and the same shaft co-simulated from three FMUs.
 
     python -m experiments.two_mass_shaft
 
-Writes results/two_mass_shaft/{summary.json, response.csv, response.png}.
+Writes results/two_mass_shaft/{summary.json, report.md, response.csv, response.png}.
 """
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from experiments import study
+from tracdyn.analysis.signals import fit_damped_sine
 
-from tracdyn.analysis.signals import fit_damped_sine  # noqa: E402
-from tracdyn.builder import build_fmu, discover_exports  # noqa: E402
-from tracdyn.io import atomic_write_json, atomic_write_text, atomic_write_with  # noqa: E402
-
+STUDY = "two_mass_shaft"
 J1, C, J2 = 2.1, 3.0e6, 78.0      # rotor, shaft stiffness, wheel (seed 000, Table 1 magnitudes)
 
 
@@ -53,11 +47,11 @@ def cosimulate(fmu_dir, stop=0.05, step=1e-5, w0=10.0):
     return df, drive.validate().algorithm
 
 
-def run(out_dir=ROOT / "results" / "two_mass_shaft", fmu_dir=ROOT / "fmus"):
-    exports = {e.name: e for e in discover_exports("components")}
-    fmu_path = build_fmu(exports["TwoMassShaft"], fmu_dir).path
-    for name in ("Inertia", "SpringDamper"):
-        build_fmu(exports[name], fmu_dir)
+def run(fmu_dir=study.FMU_DIR) -> study.Outcome:
+    """The assembly FMU with both solvers and the three-FMU co-simulation,
+    against the analytic frequency."""
+    fmu_path = study.ensure_fmus(["TwoMassShaft", "Inertia", "SpringDamper"],
+                                 fmu_dir)["TwoMassShaft"]
     f_analytic = math.sqrt(C * (J1 + J2) / (J1 * J2)) / (2 * math.pi)
     rows, frames = [], {}
     for solver in ("rodas4", "rk4"):
@@ -70,32 +64,45 @@ def run(out_dir=ROOT / "results" / "two_mass_shaft", fmu_dir=ROOT / "fmus"):
     fit = fit_damped_sine(df.index.values, df["shaft.w_rel"].values)
     rows.append({"solver": f"3 FMUs, {algorithm}, h = 1e-5 s", "frequency_hz": fit.frequency,
                  "relative_error": fit.frequency / f_analytic - 1})
-    out_dir = Path(out_dir)
     summary = {
-        "study": "two_mass_shaft",
+        "study": STUDY,
         "parameters": {"J1_kg_m2": J1, "c_N_m_per_rad": C, "J2_kg_m2": J2},
         "analytic_frequency_hz": f_analytic,
         "simulated": rows,
         "formula": "f = sqrt(c (J1 + J2) / (J1 J2)) / (2 pi)",
     }
-    atomic_write_json(out_dir / "summary.json", summary)
-    atomic_write_text(out_dir / "response.csv", frames["rodas4"].to_csv())
-    _plot(frames["rodas4"], f_analytic, rows[0]["frequency_hz"], out_dir / "response.png")
-    print(f"two-mass shaft  J1 = {J1} kg m2, c = {C:.3g} N m/rad, J2 = {J2} kg m2")
-    print(f"  analytic natural frequency   {f_analytic:10.4f} Hz")
-    for row in rows:
+    response = frames["rodas4"]
+    return study.Outcome(
+        summary, tables={"response.csv": response.to_csv()},
+        figures={"response.png": lambda path: _plot(response, f_analytic,
+                                                     rows[0]["frequency_hz"], path)})
+
+
+def report(s) -> str:
+    """report.md: the analytic frequency and every simulated one."""
+    rows = [[r["solver"], f"{r['frequency_hz']:.4f}", f"{r['relative_error']:+.2e}"]
+            for r in s["simulated"]]
+    return "\n".join(
+        ["# Two-mass shaft", "",
+         f"J1 = {J1} kg m2, c = {C:.3g} N m/rad, J2 = {J2} kg m2; {s['formula']} = "
+         f"{s['analytic_frequency_hz']:.4f} Hz.", ""]
+        + study.markdown_table(["solver", "frequency [Hz]", "relative error"], rows)) + "\n"
+
+
+def console(s) -> str:
+    """The printed summary."""
+    lines = [f"two-mass shaft  J1 = {J1} kg m2, c = {C:.3g} N m/rad, J2 = {J2} kg m2",
+             f"  analytic natural frequency   {s['analytic_frequency_hz']:10.4f} Hz"]
+    for row in s["simulated"]:
         label = row["solver"] if row["solver"].startswith("3 FMUs") else \
             f"assembly FMU, {row['solver']}"
-        print(f"  simulated: {label:32s} {row['frequency_hz']:10.4f} Hz  "
-              f"(relative error {row['relative_error']:+.2e})")
-    print(f"results in {out_dir}")
-    return summary
+        lines.append(f"  simulated: {label:32s} {row['frequency_hz']:10.4f} Hz  "
+                     f"(relative error {row['relative_error']:+.2e})")
+    return "\n".join(lines)
 
 
 def _plot(df, f_analytic, f_sim, path):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = study.pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.plot(df.index * 1e3, df["flange_a.w"], label="rotor speed")
     ax.plot(df.index * 1e3, df["flange_b.w"], label="wheel speed")
@@ -105,9 +112,8 @@ def _plot(df, f_analytic, f_sim, path):
     ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    atomic_write_with(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
-    plt.close(fig)
+    study.save_figure(fig, path)
 
 
 if __name__ == "__main__":
-    run()
+    study.main(__name__)

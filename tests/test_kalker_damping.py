@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import experiments.kalker_damping as kd
+from experiments import study
 from tracdyn.drives import fully_suspended_drive
 
 
@@ -67,7 +68,7 @@ def test_plausibility_of_the_common_factor():
 
 @pytest.mark.slow
 def test_full_study(tmp_path):
-    summary = kd.run(out_dir=tmp_path)
+    summary = study.execute(kd, out_dir=tmp_path)
     data = json.loads((tmp_path / "summary.json").read_text())
     assert len(data["free_frequencies_hz"]) == 7
     assert set(data["retuning_speed_kmh"]) == {"c11", "c11/2", "c11/4"}
