@@ -19,29 +19,22 @@ table4.png, singular_values.png.
 """
 from __future__ import annotations
 
-import argparse
-import sys
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from experiments import published, study
+from tracdyn import drives
+from tracdyn.analysis.identify import (TargetSet, check_characters, default_tolerance, identify,
+                                       invariance_directions, mode_table, sensitivity_matrix,
+                                       subspace_residual, undetermined_directions)
+from tracdyn.analysis.modes import plot_mode_shapes
+from tracdyn.analysis.torsion import Coupling, TorsionChain
 
-from experiments import published  # noqa: E402
-from tracdyn import drives  # noqa: E402
-from tracdyn.analysis.identify import (TargetSet, check_characters,  # noqa: E402
-                                       default_tolerance, identify, invariance_directions,
-                                       mode_table,
-                                       sensitivity_matrix, subspace_residual,
-                                       undetermined_directions)
-from tracdyn.analysis.modes import plot_mode_shapes  # noqa: E402
-from tracdyn.analysis.torsion import Coupling, TorsionChain  # noqa: E402
-from tracdyn.io import atomic_write_json, atomic_write_text, atomic_write_with  # noqa: E402
-
-OUT = ROOT / "results" / "fully_suspended_drive"
+STUDY = "fully_suspended_drive"
+OPTIONS = [(("--starts",), {"type": int, "default": 8,
+                            "help": "random starts of the identification (default 8)"}),
+           (("--seed",), {"type": int, "default": 0,
+                          "help": "seed of the random starts (default 0)"})]
 MOTOR_SIDE = ("J_rotor", "J_pinion", "k_R", "k_mesh")      # referred to the pinion
 NULL_RTOL = 1e-4          # singular values below this fraction of the largest: undetermined
 PARAMETERS_6_2 = TorsionChain(                      # PARAMETERS.md 6.2 (tests/test_chain.py)
@@ -215,89 +208,34 @@ def equivalent_drives(values, tg):
     return out
 
 
-def run(out_dir=OUT, starts=8, seed=0):
-    out_dir = Path(out_dir)
+def run(starts=8, seed=0) -> study.Outcome:
+    """Identify the drive from Tables 1, 2 and 4, compare the stored drive and
+    PARAMETERS.md 6.2 with every published value, and find what the data
+    cannot determine."""
     tg = published.targets()
     values = drives.fully_suspended_parameters()
+    identification = _identification(values, tg, starts, seed)
 
-    # 1. identification from random starts (the fixed parameters held), against the stored drive
-    model = drives.fully_suspended_model()
-    res = identify(model, tg, published.TABLE2, starts=starts, seed=seed)
-    ident = res.values
-    rel = {k: ident[k] / values[k] - 1 for k in values}
-    n_found = sum(1 for c, q, ok, _ in res.starts if ok and c <= res.cost * (1 + 1e-3) + 1e-9)
-    identification = {
-        "method": "scipy.optimize.least_squares (trf), ln p, analytic Jacobian, bounds of "
-                  "tracdyn.drives.fully_suspended_model(); residuals (f - f_pub)/tolerance for "
-                  "Table 1 and the 13 other rows of Table 4, hinge residuals for the Table 2 "
-                  "bounds",
-        "starts": starts, "seed": seed, "cost": res.cost,
-        "worst_error_in_tolerances": res.max_ratio, "characters_ok": res.success,
-        "starts_reaching_the_best": n_found,
-        "identified": ident,
-        "relative_difference_to_stored": rel,
-        "stored_drive_is_the_solution": bool(max(abs(x) for x in rel.values()) < 1e-3),
-    }
-
-    # 2. published values against the stored drive, and against PARAMETERS.md 6.2
+    # published values against the stored drive, and against PARAMETERS.md 6.2
     chain = drives.fully_suspended_drive()
     t1, t4 = compare_tables(drives.fully_suspended_drive)
+    t1_62, t4_62 = compare_tables(_chain_62)
 
-    def chain_62(k):
-        c = TorsionChain(list(PARAMETERS_6_2.inertias),
-                         [Coupling(x.c, x.d, x.ratio, x.name) for x in PARAMETERS_6_2.couplings],
-                         list(PARAMETERS_6_2.names))
-        c.couplings[0].c *= k
-        return c
-    t1_62, t4_62 = compare_tables(chain_62)
-
-    # 3. Table 2: energy shares
+    # Table 2: energy shares
     modes = chain.modes()
     table = mode_table(chain)
     characters = check_characters(chain, published.TABLE2)
     characters_62 = check_characters(PARAMETERS_6_2, published.TABLE2)
     pct, shares = rotor_shaft_shares(t4)
 
-    # 4. what the data cannot determine
+    # what the data cannot determine
     und = undetermined(values, tg)
     equivalent = equivalent_drives(values, tg)
-
-    # 5. conflicts with PARAMETERS.md ranges, with numbers
-    f2 = {kc: float(frequencies(drives.fully_suspended_drive(k_coupling=kc))[1])
-          for kc in (1e6, 3e6)}
-    gear_hs = values["J_gear"] + values["J_hs_a"] + values["J_hs_b"]
-    alt = next(e for e in equivalent if e["change"].startswith("J_rotor 25.0"))
-    r08 = identify(drives.fully_suspended_model().with_fixed(J_pinion=0.8), tg, published.TABLE2,
-                   starts=0, x0=dict(values)).values
-    j08 = r08["J_gear"] + r08["J_hs_a"] + r08["J_hs_b"]
-    conflicts = [
-        f"k_coupling: Table 1's 6 Hz needs {values['k_coupling']:.3g} N m/rad; PARAMETERS.md 8a's "
-        f"1e6-3e6 would put mode 2 at {f2[1e6]:.1f}-{f2[3e6]:.1f} Hz. Kept the published 6 Hz.",
-        f"J_pinion vs J_gear + J_hs_a + J_hs_b: the data fix their ratio for a given J_rotor; with "
-        f"J_rotor = 15.1 and J_pinion = {values['J_pinion']} the sum is {gear_hs:.1f} kg m2 "
-        f"(PARAMETERS.md 8a: 40-60), J_pinion = 0.8 (8a: 0.8-1.2) would give {j08:.1f}; even at "
-        f"J_rotor = 25 (the top of section 2's 15-25) J_pinion = 0.8 gives "
-        f"{alt['J_gear_plus_hollow_shaft']:.1f}: no drive of the family meets both 8a ranges with "
-        "J_rotor in 15-20 (8a), so J_pinion was set 12 % below its range.",
-        "Table 2 says 'wheel-set towards hollow shaft' for modes 4 (dominant) and 6 (less "
-        "significant), but the coupling that gives the 6 Hz mode carries "
-        f"{table[3]['strain']['coupling']:.1e} and {table[5]['strain']['coupling']:.1e} of their "
-        "strain energy: any chain with Table 1's 6 Hz mode through that coupling leaves the wheel "
-        "set at rest above 300 Hz. Checked as the hollow-shaft joints swinging (kinetic share) "
-        "against the resting wheel set.",
-    ]
-
-    # 6. results
-    params = []
-    for p in drives.fully_suspended_model(fixed=()).params:
-        status = "fixed" if p.name in drives.FIXED else "identified"
-        params.append({"name": p.name, "value": values[p.name], "unit": p.unit, "status": status,
-                       "how": drives.FIXED.get(p.name, "identified from Table 1 + Table 4 + "
-                                                       "Table 2"),
-                       "lower": p.lower, "upper": p.upper, "bounds_source": p.source})
+    conflicts = _conflicts(values, tg, equivalent, table)
+    params = _parameter_rows(values)
     f = frequencies(chain)
     summary = {
-        "study": "fully_suspended_drive",
+        "study": STUDY,
         "drive": "tracdyn.drives.fully_suspended_drive()",
         "tolerance": "|ours - published| <= max(1 Hz, 0.5 % of published)",
         "free_frequencies_hz": [float(x) for x in f],
@@ -349,63 +287,134 @@ def run(out_dir=OUT, starts=8, seed=0):
             "mode_characters_ok": bool(all(c["ok"] for c in characters_62)),
         },
     }
-    atomic_write_json(out_dir / "summary.json", summary)
-    _write_csv(out_dir, t1, t1_62, t4, t4_62, table, params, und, shares, pct)
-    plot_mode_shapes(modes, chain.names, out_dir / "mode_shapes.png",
-                     title="Fully-suspended drive: mode shapes (physical angles)")
-    _plot_table4(t4, t4_62, out_dir / "table4.png")
-    _plot_singular_values(und, out_dir / "singular_values.png")
-    atomic_write_text(out_dir / "report.md", _report(summary))
-
-    print("fully-suspended drive (tracdyn.drives.fully_suspended_drive)")
-    print("  Table 1  published  " + " ".join(f"{r['published_hz']:8.0f}" for r in t1))
-    print("           ours       " + " ".join(f"{r['ours_hz']:8.1f}" for r in t1))
-    print("  Table 4  k_R %   f5 pub   ours    f7 pub    ours")
-    for r in t4:
-        print(f"           {r['k_R_percent']:4d}  {r['f5_published_hz']:6.0f} {r['f5_hz']:7.1f}"
-              f"  {r['f7_published_hz']:7.0f} {r['f7_hz']:8.1f}")
-    print(f"  worst error {summary['worst_error_in_tolerances']:.2f} of the tolerance; "
-          f"Table 2 characters {'ok' if summary['mode_characters_ok'] else 'NOT met'}; "
-          f"identification from {starts} starts "
-          f"{'= stored drive' if identification['stored_drive_is_the_solution'] else 'DIFFERS'}")
-    old = summary["parameters_6_2"]
-    print(f"  PARAMETERS.md 6.2: worst error {old['worst_error_in_tolerances']:.1f} of the "
-          f"tolerance, characters {'ok' if old['mode_characters_ok'] else 'not met'}")
-    print(f"results in {out_dir}")
-    return summary
+    figures = {
+        "mode_shapes.png": lambda path: plot_mode_shapes(
+            modes, chain.names, path, title="Fully-suspended drive: mode shapes (physical angles)"),
+        "table4.png": lambda path: _plot_table4(t4, t4_62, path),
+        "singular_values.png": lambda path: _plot_singular_values(und, path)}
+    return study.Outcome(summary, _csv_tables(t1, t1_62, t4, t4_62, table, params, und, shares),
+                         figures)
 
 
-def _write_csv(out_dir, t1, t1_62, t4, t4_62, table, params, und, shares, pct):
+def _chain_62(k):
+    """PARAMETERS.md 6.2 with its rotor-shaft stiffness times ``k``."""
+    c = TorsionChain(list(PARAMETERS_6_2.inertias),
+                     [Coupling(x.c, x.d, x.ratio, x.name) for x in PARAMETERS_6_2.couplings],
+                     list(PARAMETERS_6_2.names))
+    c.couplings[0].c *= k
+    return c
+
+
+def _identification(values, tg, starts, seed) -> dict:
+    """Identification from random starts (the fixed parameters held), against the stored drive."""
+    model = drives.fully_suspended_model()
+    res = identify(model, tg, published.TABLE2, starts=starts, seed=seed)
+    ident = res.values
+    rel = {k: ident[k] / values[k] - 1 for k in values}
+    n_found = sum(1 for c, q, ok, _ in res.starts if ok and c <= res.cost * (1 + 1e-3) + 1e-9)
+    identification = {
+        "method": "scipy.optimize.least_squares (trf), ln p, analytic Jacobian, bounds of "
+                  "tracdyn.drives.fully_suspended_model(); residuals (f - f_pub)/tolerance for "
+                  "Table 1 and the 13 other rows of Table 4, hinge residuals for the Table 2 "
+                  "bounds",
+        "starts": starts, "seed": seed, "cost": res.cost,
+        "worst_error_in_tolerances": res.max_ratio, "characters_ok": res.success,
+        "starts_reaching_the_best": n_found,
+        "identified": ident,
+        "relative_difference_to_stored": rel,
+        "stored_drive_is_the_solution": bool(max(abs(x) for x in rel.values()) < 1e-3),
+    }
+    return identification
+
+
+def _conflicts(values, tg, equivalent, table) -> list[str]:
+    """Conflicts with PARAMETERS.md ranges, with numbers."""
+    f2 = {kc: float(frequencies(drives.fully_suspended_drive(k_coupling=kc))[1])
+          for kc in (1e6, 3e6)}
+    gear_hs = values["J_gear"] + values["J_hs_a"] + values["J_hs_b"]
+    alt = next(e for e in equivalent if e["change"].startswith("J_rotor 25.0"))
+    r08 = identify(drives.fully_suspended_model().with_fixed(J_pinion=0.8), tg, published.TABLE2,
+                   starts=0, x0=dict(values)).values
+    j08 = r08["J_gear"] + r08["J_hs_a"] + r08["J_hs_b"]
+    conflicts = [
+        f"k_coupling: Table 1's 6 Hz needs {values['k_coupling']:.3g} N m/rad; PARAMETERS.md 8a's "
+        f"1e6-3e6 would put mode 2 at {f2[1e6]:.1f}-{f2[3e6]:.1f} Hz. Kept the published 6 Hz.",
+        f"J_pinion vs J_gear + J_hs_a + J_hs_b: the data fix their ratio for a given J_rotor; with "
+        f"J_rotor = 15.1 and J_pinion = {values['J_pinion']} the sum is {gear_hs:.1f} kg m2 "
+        f"(PARAMETERS.md 8a: 40-60), J_pinion = 0.8 (8a: 0.8-1.2) would give {j08:.1f}; even at "
+        f"J_rotor = 25 (the top of section 2's 15-25) J_pinion = 0.8 gives "
+        f"{alt['J_gear_plus_hollow_shaft']:.1f}: no drive of the family meets both 8a ranges with "
+        "J_rotor in 15-20 (8a), so J_pinion was set 12 % below its range.",
+        "Table 2 says 'wheel-set towards hollow shaft' for modes 4 (dominant) and 6 (less "
+        "significant), but the coupling that gives the 6 Hz mode carries "
+        f"{table[3]['strain']['coupling']:.1e} and {table[5]['strain']['coupling']:.1e} of their "
+        "strain energy: any chain with Table 1's 6 Hz mode through that coupling leaves the wheel "
+        "set at rest above 300 Hz. Checked as the hollow-shaft joints swinging (kinetic share) "
+        "against the resting wheel set.",
+    ]
+    return conflicts
+
+
+def _parameter_rows(values) -> list[dict]:
+    """Every parameter: value, unit, fixed or identified and how, bounds."""
+    params = []
+    for p in drives.fully_suspended_model(fixed=()).params:
+        status = "fixed" if p.name in drives.FIXED else "identified"
+        params.append({"name": p.name, "value": values[p.name], "unit": p.unit, "status": status,
+                       "how": drives.FIXED.get(p.name, "identified from Table 1 + Table 4 + "
+                                                       "Table 2"),
+                       "lower": p.lower, "upper": p.upper, "bounds_source": p.source})
+    return params
+
+
+def console(summary) -> str:
+    """The printed summary."""
+    t1, t4 = summary["table1"], summary["table4"]
+    ident, old = summary["identification"], summary["parameters_6_2"]
+    lines = ["fully-suspended drive (tracdyn.drives.fully_suspended_drive)",
+             "  Table 1  published  " + " ".join(f"{r['published_hz']:8.0f}" for r in t1),
+             "           ours       " + " ".join(f"{r['ours_hz']:8.1f}" for r in t1),
+             "  Table 4  k_R %   f5 pub   ours    f7 pub    ours"]
+    lines += [f"           {r['k_R_percent']:4d}  {r['f5_published_hz']:6.0f} {r['f5_hz']:7.1f}"
+              f"  {r['f7_published_hz']:7.0f} {r['f7_hz']:8.1f}" for r in t4]
+    lines.append(f"  worst error {summary['worst_error_in_tolerances']:.2f} of the tolerance; "
+                 f"Table 2 characters {'ok' if summary['mode_characters_ok'] else 'NOT met'}; "
+                 f"identification from {ident['starts']} starts "
+                 f"{'= stored drive' if ident['stored_drive_is_the_solution'] else 'DIFFERS'}")
+    lines.append(f"  PARAMETERS.md 6.2: worst error {old['worst_error_in_tolerances']:.1f} of the "
+                 f"tolerance, characters {'ok' if old['mode_characters_ok'] else 'not met'}")
+    return "\n".join(lines)
+
+
+def _csv_tables(t1, t1_62, t4, t4_62, table, params, und, shares) -> dict[str, str]:
+    """The CSV files: Tables 1 and 4 (ours, 6.2, rotor-shaft shares), modes, parameters,
+    singular values."""
     df1 = pd.DataFrame(t1)
     df1["ours_6_2_hz"] = [r["ours_hz"] for r in t1_62]
-    atomic_write_text(out_dir / "table1.csv", df1.to_csv(index=False))
     df4 = pd.DataFrame(t4)
     df4["f5_6_2_hz"] = [r["f5_hz"] for r in t4_62]
     df4["f7_6_2_hz"] = [r["f7_hz"] for r in t4_62]
     for m, implied, ours in shares:
         df4[f"k_R_strain_share_mode{m}_implied"] = implied
         df4[f"k_R_strain_share_mode{m}_ours"] = ours
-    atomic_write_text(out_dir / "table4.csv", df4.to_csv(index=False))
     rows = []
     for row in table:
         r = {"mode": row["mode"], "frequency_hz": row["frequency_hz"]}
         r.update({f"kinetic_{k}": v for k, v in row["kinetic"].items()})
         r.update({f"strain_{k}": v for k, v in row["strain"].items()})
         rows.append(r)
-    atomic_write_text(out_dir / "modes.csv", pd.DataFrame(rows).to_csv(index=False))
-    atomic_write_text(out_dir / "parameters.csv", pd.DataFrame(params).to_csv(index=False))
     sv = []
     for st in und["steps"]:
         for k, s in enumerate(st["singular_values_relative"]):
             sv.append({"fixed": " ".join(st["fixed"]) or "-", "index": k + 1,
                        "singular_value_relative": s})
-    atomic_write_text(out_dir / "singular_values.csv", pd.DataFrame(sv).to_csv(index=False))
+    frames = {"table1.csv": df1, "table4.csv": df4, "modes.csv": pd.DataFrame(rows),
+              "parameters.csv": pd.DataFrame(params), "singular_values.csv": pd.DataFrame(sv)}
+    return {name: df.to_csv(index=False) for name, df in frames.items()}
 
 
 def _plot_table4(t4, t4_62, path):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = study.pyplot()
     pct = [r["k_R_percent"] for r in t4]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for ax, m in zip(axes, (5, 7)):
@@ -423,14 +432,11 @@ def _plot_table4(t4, t4_62, path):
         ax.legend(fontsize="small")
     fig.suptitle("Natural frequencies against the rotor-shaft stiffness")
     fig.tight_layout()
-    atomic_write_with(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
-    plt.close(fig)
+    study.save_figure(fig, path)
 
 
 def _plot_singular_values(und, path):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = study.pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for st, mk in zip(und["steps"], "osD^"):
         s = np.maximum(np.array(st["singular_values_relative"]), 1e-17)
@@ -442,11 +448,11 @@ def _plot_singular_values(und, path):
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize="small")
     fig.tight_layout()
-    atomic_write_with(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
-    plt.close(fig)
+    study.save_figure(fig, path)
 
 
-def _report(s):
+def report(s) -> str:
+    """report.md: parameters, Tables 1, 4 and 2 against ours, what the data cannot determine."""
     L = ["# Fully-suspended drive: identification from seeds 001/002", "",
          "Drive: `tracdyn.drives.fully_suspended_drive()` (7 inertias, gear ratio 3.9). "
          f"Tolerance: {s['tolerance']}. Worst error: {s['worst_error_in_tolerances']:.2f} of the "
@@ -543,9 +549,4 @@ def _report(s):
 
 
 if __name__ == "__main__":
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--starts", type=int, default=8, help="random starts of the identification")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", type=Path, default=OUT)
-    a = ap.parse_args()
-    run(a.out, a.starts, a.seed)
+    study.main(__name__)

@@ -249,8 +249,8 @@ def test_identification_from_random_starts_finds_the_stored_drive():
 
 @pytest.mark.slow
 def test_the_study_writes_its_results(tmp_path):
-    from experiments.fully_suspended_drive import run
-    s = run(tmp_path, starts=4)
+    from experiments import fully_suspended_drive, study
+    s = study.execute(fully_suspended_drive, out_dir=tmp_path, starts=4)
     assert len(s["free_frequencies_hz"]) == 7 and len(s["table4"]) == 14
     assert s["all_within_tolerance"] and s["mode_characters_ok"]
     assert s["identification"]["stored_drive_is_the_solution"]
