@@ -236,8 +236,9 @@ def test_short_free_response_growth_matches_the_eigenvalue(shipped_fmus):
 # ------------------------------------------------------------------ the study
 @pytest.mark.slow
 def test_full_study(tmp_path, shipped_fmus):
-    from experiments.dc_drive_stability import run
-    summary = run(out_dir=tmp_path, fmu_dir=shipped_fmus["Wheel"].parent, verbose=False)
+    from experiments import dc_drive_stability, study
+    summary = study.execute(dc_drive_stability, out_dir=tmp_path,
+                            fmu_dir=shipped_fmus["Wheel"].parent, verbose=False)
     on_disk = json.loads((tmp_path / "summary.json").read_text())
     assert on_disk["study"] == "dc_drive_stability"
     for name in ("report.md", "frequencies.csv", "boundaries.csv", "region_map.csv",

@@ -23,24 +23,20 @@ summary.json ("readings") and report.md, with the switch to the alternative.
 """
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from experiments import study
 
-from tracdyn.io import atomic_write_json, atomic_write_text  # noqa: E402
-
-from . import fmu_drive  # noqa: E402
-from .model import (MODE_NAMES, REGIONS, Params, Readings, boundaries, energy_boundary,  # noqa: E402
+from . import fmu_drive, output
+from .model import (MODE_NAMES, REGIONS, Params, Readings, boundaries, energy_boundary,
                     eq13_as_printed, exact_growths, exact_modes, k2_geometric, readings,
                     region, rigid_limit, undamped_modes)
 
@@ -224,112 +220,35 @@ def alternatives(par_base: Params | None, rd: Readings, n: int = 41) -> list[dic
 
 
 # ============================================================================ study
-def run(out_dir=None, fmu_dir=ROOT / "fmus", rd: Readings = Readings(), params: Params | None = None,
+def run(fmu_dir=study.FMU_DIR, rd: Readings = Readings(), params: Params | None = None,
         n_ratio: int = 121, n_c2: int = 101, ratio_range=(1e-3, 1e2), c2_max: float | None = None,
         n_zoom: int = 81, zoom_span: float = 1.6,
-        time_domain: bool = True, with_alternatives: bool = True, verbose: bool = True):
+        time_domain: bool = True, with_alternatives: bool = True,
+        verbose: bool = True) -> study.Outcome:
+    """Fig. 5, the region maps (exact and energy balance, with and without
+    c_em, without the field, zoomed on the veering), the FMU drive's
+    linearisation and free responses, and the alternative readings."""
     t_start = time.perf_counter()
-    if out_dir is None:
-        out_dir = ROOT / "results" / STUDY
-        if rd != Readings():
-            tag = "_".join(f"{k}-{v}" for k, v in asdict(rd).items() if v != getattr(Readings(), k))
-            out_dir = out_dir / f"alternative_{tag}"
-    out_dir = Path(out_dir)
+    log = print if verbose else (lambda *a, **k: None)
     par = rd.params(params)
     x_table = par.k1 / par.k2
     xs = np.unique(np.concatenate([np.geomspace(*ratio_range, n_ratio), [x_table]]))
-    log = print if verbose else (lambda *a, **k: None)
-
-    # ---- table point and Fig. 5
-    u0 = undamped_modes(par, with_kem=False)
-    u1 = undamped_modes(par, with_kem=True, reading=rd.k_em)
-    em_t = exact_modes(par)
-    freq = frequency_sweep(par, rd, xs)
-    bnd, expected = boundary_curves(par, rd, xs)
-    if c2_max is None:
-        finite = bnd[["c_low_eb", "c_high_eb"]].values
-        finite = finite[np.isfinite(finite) & (finite > 0)]
-        c2_max = float(math.ceil(1.6 * finite.max() / 1000.0) * 1000.0) if finite.size else 1.0e4
-    cs = np.linspace(0.0, c2_max, n_c2)
+    m = maps(par, rd, xs, n_c2, c2_max, n_zoom, zoom_span)
     log(f"{STUDY}: k2 = {par.k2:.4g} N.m/rad ({rd.k2}), Table 1 point k1/k2 = {x_table:.4g}")
-
-    # ---- Fig. 6, exact and energy balance, with and without c_em
-    G, EX, EB = region_maps(par, rd, xs, cs, expected, bnd)
-    par0 = par.with_(c_em=0.0)
-    bnd0, expected0, G0, EX0, EB0 = variant_maps(par0, rd, xs, cs)
-    par_nf = par.with_(lag=False)
-    bnd_nf, expected_nf, Gnf, EXnf, EBnf = variant_maps(par_nf, rd, xs, cs)
-    xb = exact_boundaries(par, rd, xs, cs, G, expected)
-    xb0 = exact_boundaries(par0, rd, xs, cs, G0, expected0)
-    bnd["c_low_exact"], bnd["c_high_exact"] = xb["low"], xb["high"]
-    bnd["c_low_exact_cem0"], bnd["c_high_exact_cem0"] = xb0["low"], xb0["high"]
-    bnd["c_low_eb_no_field"], bnd["c_high_eb_no_field"] = bnd_nf["c_low_eb"], bnd_nf["c_high_eb"]
-    unstable = unstable_modes_table(par, rd, xs)
-    # zoom on the veering of the two elastic modes, where the methods can differ
-    gap = (freq["f_high_kem_hz"] - freq["f_low_kem_hz"]) / freq["f_high_kem_hz"]
-    x_veer = float(xs[int(np.argmin(gap.values))])
-    xz = np.geomspace(x_veer / zoom_span, x_veer * zoom_span, n_zoom)
-    cz = np.linspace(0.0, c2_max, n_zoom)
-    bnd_z, exp_z, Gz, EXz, EBz = variant_maps(par, rd, xz, cz)
-    xbz = exact_boundaries(par, rd, xz, cz, Gz, exp_z)
-    bnd_z["c_low_exact"], bnd_z["c_high_exact"] = xbz["low"], xbz["high"]
-    log(f"  maps {len(xs)} x {len(cs)} done ({time.perf_counter() - t_start:.1f} s)")
+    log(f"  maps {len(m.xs)} x {len(m.cs)} done ({time.perf_counter() - t_start:.1f} s)")
 
     # ---- FMU drive: linearisation and free responses
-    fmus = fmu_drive.build_fmus(fmu_dir)
+    fmus = study.ensure_fmus(fmu_drive.FMU_NAMES, fmu_dir)
     lin_t = fmu_drive.linearize(par, fmu_dir)
     trans = fmu_drive.transition_check(par, fmu_dir)
-    points = pick_points(EX, EB, xs, cs)
-    points_z = pick_points(EXz, EBz, xz, cz)
-    for r, pz in points_z.items():                 # small regions: take the zoom's point
+    points = pick_points(m.EX, m.EB, m.xs, m.cs)
+    for r, pz in pick_points(m.EXz, m.EBz, m.xz, m.cz).items():   # small regions: the zoom's
         if r not in points or points[r][2] < 3.0:
             points[r] = pz
-    checks, traces = [], {}
-    if time_domain:
-        for r in REGIONS:
-            if r not in points:
-                checks.append({"region": r, "present": False, "growth_rate_sim": None,
-                               "growth_rate_eig": None, "k1_over_k2": None, "c2": None,
-                               "note": "region absent from the exact map under these readings"})
-                continue
-            x, c2, depth = points[r]
-            p = rd.at_ratio(par, x).with_(c2=c2)
-            lin = fmu_drive.linearize(p, fmu_dir)
-            mc, t, X, q, h = fmu_drive.free_response_checks(p, fmu_dir, A_fmu=lin["A"])
-            byname = {c.mode: c for c in mc}
-            lead = _leading_check(r, byname)
-            em = exact_modes(p)
-            checks.append({
-                "region": r, "present": True, "k1_over_k2": x, "c2": c2, "k1": p.k1, "k2": p.k2,
-                "region_energy_balance": region(c2 < boundaries(p, rd)["low"], c2 < boundaries(p, rd)["high"]),
-                "mode": lead.mode,
-                "growth_rate_sim": lead.growth_rate_sim, "growth_rate_eig": lead.growth_rate_eig,
-                "relative_error": lead.relative_error,
-                "within_5_percent": bool(all(c.relative_error < 0.05 for c in mc)),
-                "modes": [c.as_dict() for c in mc],
-                "step_size": h, "duration": float(t[-1]), "grid_depth_cells": depth,
-                "linearisation": {"route": lin["route"], "error": lin["error"],
-                                  "max_rel_entry_error_vs_study": lin["max_rel_entry_error"]},
-                "frequencies_hz_ours": {n: em.frequency(n) for n in MODE_NAMES},
-                "paper": {"k1_over_k2_table1": PAPER["text"]["k1_kNm"] * 1e3 / PAPER["text"]["k2_Nm_per_rad"],
-                          "c2_table1": PAPER["table1"]["c2_Ns_per_m"],
-                          "fig5_frequencies_hz_at_table1": PAPER["fig5_frequencies_hz"][
-                              "printed_k2" if rd.k2 == "printed" else "geometric_k2"],
-                          "growth_rate": None,
-                          "note": "the paper gives no growth rates and no values at this point; "
-                                  "its Table 1 point is listed for reference"},
-            })
-            traces[r] = (t, X, q)
-            log(f"  region {r:3s} k1/k2 = {x:.4g}, c2 = {c2:.0f}: {lead.mode} mode growth "
-                f"sim {lead.growth_rate_sim:+.3f} 1/s, eig {lead.growth_rate_eig:+.3f} 1/s "
-                f"({lead.relative_error:.1e})")
+    checks, traces = time_domain_checks(par, rd, fmu_dir, points, log) if time_domain else ([], {})
     log(f"  time domain done ({time.perf_counter() - t_start:.1f} s)")
-
     alt = alternatives(params, rd) if with_alternatives else []
 
-    # ---- summary
-    disagree = EX != EB
-    eb_table = boundaries(par, rd)
     summary = {
         "study": STUDY,
         "seed": "000_8b8729578b3b3862.txt",
@@ -338,64 +257,10 @@ def run(out_dir=None, fmu_dir=ROOT / "fmus", rd: Readings = Readings(), params: 
         "parameters": {**{k: v for k, v in par.as_dict().items()},
                        "k2_printed": 14e7, "k2_geometric": k2_geometric(par.axle_radius, par.axle_length),
                        "paper": PAPER},
-        "table_point": {
-            "k1_over_k2": x_table, "c2": par.c2,
-            "frequencies_hz": {
-                "paper_fig5_k_em_0": PAPER["fig5_frequencies_hz"]["printed_k2" if rd.k2 == "printed" else "geometric_k2"],
-                "ours_undamped_k_em_0": [m.frequency for m in u0],
-                "ours_undamped_k_em": [m.frequency for m in u1],
-                "ours_exact_damped": [em_t.frequency(n) for n in MODE_NAMES],
-                "difference_k_em_0": [m.frequency - f for m, f in zip(u0, PAPER["fig5_frequencies_hz"][
-                    "printed_k2" if rd.k2 == "printed" else "geometric_k2"])]},
-            "k_em_N_m_per_rad": [m.k_em for m in u1],
-            "mode_shapes_k_em_0": [m.shape.tolist() for m in u0],
-            "mode_shapes_k_em": [m.shape.tolist() for m in u1],
-            "exact_eigenvalues": {n: [[l.real, l.imag] for l in em_t.eigenvalues[n]] for n in MODE_NAMES},
-            "exact_region": region(em_t.growth("low") > 0, em_t.growth("high") > 0),
-            "energy_balance_boundaries": {"c_low": eb_table["low"], "c_high": eb_table["high"],
-                                          "c_rigid_field_held": eb_table["rigid"]},
-            "energy_balance_region": region(par.c2 < eb_table["low"], par.c2 < eb_table["high"]),
-            "rigid_limit_eigenvalues": [[l.real, l.imag] for l in rigid_limit(par)],
-        },
+        "table_point": _table_point(par, rd),
         "eq13_as_printed": _jsonable(eq13_as_printed(par, 0.0)),
-        "regions": {
-            "grid": {"k1_over_k2": [float(xs[0]), float(xs[-1]), len(xs)], "c2": [0.0, c2_max, len(cs)]},
-            "fraction_exact": region_fractions(EX), "fraction_energy_balance": region_fractions(EB),
-            "fraction_exact_c_em_0": region_fractions(EX0),
-            "fraction_energy_balance_c_em_0": region_fractions(EB0),
-            "disagreement_fraction": float(np.mean(disagree)),
-            "disagreements": _disagreements(EX, EB, xs, cs),
-            "boundary_difference": _boundary_difference(bnd),
-            "c_em_effect": _c_em_effect(EX, EX0, EB, EB0),
-            "zoom": {"k1_over_k2": [float(xz[0]), float(xz[-1]), len(xz)], "c2": [0.0, c2_max, len(cz)],
-                     "veering_k1_over_k2": x_veer,
-                     "fraction_exact": region_fractions(EXz),
-                     "fraction_energy_balance": region_fractions(EBz),
-                     "disagreement_fraction": float(np.mean(EXz != EBz)),
-                     "disagreements": _disagreements(EXz, EBz, xz, cz),
-                     "boundary_difference": _boundary_difference(bnd_z)},
-            "no_field": {
-                "what": "current-fed motor: the lag removed (T = 0), so neither k_em nor p_equil; "
-                        "c_em kept",
-                "fraction_exact": region_fractions(EXnf),
-                "fraction_energy_balance": region_fractions(EBnf),
-                "disagreement_fraction": float(np.mean(EXnf != EBnf)),
-                "rigid_group_growth_range_per_s": [float(Gnf["rigid"].min()), float(Gnf["rigid"].max())]},
-        },
-        "unstable_modes": {
-            "rigid_group_unstable_fraction_of_map": float(np.mean(G["rigid"] > 0)),
-            "rigid_group_growth_range_per_s": [float(G["rigid"].min()), float(G["rigid"].max())],
-            "rigid_group_oscillating_anywhere": bool((freq["f_rigid_exact_hz"] > 0).any()),
-            "at_c2_table": unstable.groupby("mode")["re_per_s"].agg(["min", "max", "count"]).reset_index()
-            .to_dict(orient="records") if len(unstable) else [],
-            "energy_balance_of_field_held_rigid_mode": {
-                "frequency_hz": u1[0].frequency, "c_bar": eb_table["rigid"],
-                "note": "the paper applies the balance to the two elastic modes only; applied to "
-                        "the k_em-held rigid mode it predicts an oscillating instability at this "
-                        "frequency for any c2, while the exact roots are real"},
-            "min_mac_exact_vs_kem_shapes": {
-                n: float(freq[f"mac_{n}_exact_vs_kem_shape"].min()) for n in ("low", "high")},
-        },
+        "regions": _regions_summary(m),
+        "unstable_modes": _unstable_summary(par, rd, m),
         "linearisation": {
             "table_point": {"route": lin_t["route"], "error": lin_t["error"],
                             "max_rel_entry_error_vs_study": lin_t["max_rel_entry_error"]},
@@ -404,37 +269,216 @@ def run(out_dir=None, fmu_dir=ROOT / "fmus", rd: Readings = Readings(), params: 
         "time_domain_checks": checks,
         "alternatives": alt,
         "fmus": {k: str(Path(v).name) for k, v in fmus.items()},
-        "runtime_s": None,
+        "runtime_s": time.perf_counter() - t_start,
     }
-    summary["runtime_s"] = time.perf_counter() - t_start
+    return study.Outcome(summary, _tables(m, checks, traces), _figures(m, par, rd, points, traces, checks),
+                         json=_jsonable(summary))
 
-    # ---- files
-    from . import report
-    atomic_write_text(out_dir / "frequencies.csv", freq.to_csv(index=False))
-    atomic_write_text(out_dir / "boundaries.csv", bnd.to_csv(index=False))
-    atomic_write_text(out_dir / "region_map.csv", _map_frame(xs, cs, G, EX, EB, G0, EX0, EB0).to_csv(index=False))
-    atomic_write_text(out_dir / "unstable_modes.csv", unstable.to_csv(index=False))
-    atomic_write_text(out_dir / "time_domain_checks.csv", _checks_frame(checks).to_csv(index=False))
+
+def maps(par: Params, rd: Readings, xs, n_c2, c2_max, n_zoom, zoom_span) -> SimpleNamespace:
+    """Fig. 5 and the region maps of Fig. 6 on the grid k1/k2 = ``xs`` and
+    ``n_c2`` values of c2 up to ``c2_max`` (default 1.6 x the largest energy-
+    balance boundary, rounded up to 1000): exact and energy balance, with
+    c_em and without, without the field, and zoomed on the veering."""
+    m = SimpleNamespace(xs=xs)
+    m.freq = frequency_sweep(par, rd, xs)
+    m.bnd, m.expected = boundary_curves(par, rd, xs)
+    if c2_max is None:
+        finite = m.bnd[["c_low_eb", "c_high_eb"]].values
+        finite = finite[np.isfinite(finite) & (finite > 0)]
+        c2_max = float(math.ceil(1.6 * finite.max() / 1000.0) * 1000.0) if finite.size else 1.0e4
+    m.c2_max = c2_max
+    m.cs = cs = np.linspace(0.0, c2_max, n_c2)
+    m.G, m.EX, m.EB = region_maps(par, rd, xs, cs, m.expected, m.bnd)
+    par0 = par.with_(c_em=0.0)
+    bnd0, expected0, m.G0, m.EX0, m.EB0 = variant_maps(par0, rd, xs, cs)
+    bnd_nf, _, m.Gnf, m.EXnf, m.EBnf = variant_maps(par.with_(lag=False), rd, xs, cs)
+    xb = exact_boundaries(par, rd, xs, cs, m.G, m.expected)
+    xb0 = exact_boundaries(par0, rd, xs, cs, m.G0, expected0)
+    m.bnd["c_low_exact"], m.bnd["c_high_exact"] = xb["low"], xb["high"]
+    m.bnd["c_low_exact_cem0"], m.bnd["c_high_exact_cem0"] = xb0["low"], xb0["high"]
+    m.bnd["c_low_eb_no_field"], m.bnd["c_high_eb_no_field"] = bnd_nf["c_low_eb"], bnd_nf["c_high_eb"]
+    m.unstable = unstable_modes_table(par, rd, xs)
+    # zoom on the veering of the two elastic modes, where the methods can differ
+    gap = (m.freq["f_high_kem_hz"] - m.freq["f_low_kem_hz"]) / m.freq["f_high_kem_hz"]
+    m.x_veer = float(xs[int(np.argmin(gap.values))])
+    m.xz = np.geomspace(m.x_veer / zoom_span, m.x_veer * zoom_span, n_zoom)
+    m.cz = np.linspace(0.0, c2_max, n_zoom)
+    m.bnd_z, exp_z, m.Gz, m.EXz, m.EBz = variant_maps(par, rd, m.xz, m.cz)
+    xbz = exact_boundaries(par, rd, m.xz, m.cz, m.Gz, exp_z)
+    m.bnd_z["c_low_exact"], m.bnd_z["c_high_exact"] = xbz["low"], xbz["high"]
+    return m
+
+
+def time_domain_checks(par: Params, rd: Readings, fmu_dir, points, log=print):
+    """Free responses of the FMU drive at one point of each region: growth
+    rates of the modal coordinates against the eigenvalues of its
+    linearisation. Returns (checks, traces: region -> (t, X, q))."""
+    checks, traces = [], {}
+    for r in REGIONS:
+        if r not in points:
+            checks.append({"region": r, "present": False, "growth_rate_sim": None,
+                           "growth_rate_eig": None, "k1_over_k2": None, "c2": None,
+                           "note": "region absent from the exact map under these readings"})
+            continue
+        x, c2, depth = points[r]
+        p = rd.at_ratio(par, x).with_(c2=c2)
+        lin = fmu_drive.linearize(p, fmu_dir)
+        mc, t, X, q, h = fmu_drive.free_response_checks(p, fmu_dir, A_fmu=lin["A"])
+        byname = {c.mode: c for c in mc}
+        lead = _leading_check(r, byname)
+        em = exact_modes(p)
+        checks.append({
+            "region": r, "present": True, "k1_over_k2": x, "c2": c2, "k1": p.k1, "k2": p.k2,
+            "region_energy_balance": region(c2 < boundaries(p, rd)["low"], c2 < boundaries(p, rd)["high"]),
+            "mode": lead.mode,
+            "growth_rate_sim": lead.growth_rate_sim, "growth_rate_eig": lead.growth_rate_eig,
+            "relative_error": lead.relative_error,
+            "within_5_percent": bool(all(c.relative_error < 0.05 for c in mc)),
+            "modes": [c.as_dict() for c in mc],
+            "step_size": h, "duration": float(t[-1]), "grid_depth_cells": depth,
+            "linearisation": {"route": lin["route"], "error": lin["error"],
+                              "max_rel_entry_error_vs_study": lin["max_rel_entry_error"]},
+            "frequencies_hz_ours": {n: em.frequency(n) for n in MODE_NAMES},
+            "paper": {"k1_over_k2_table1": PAPER["text"]["k1_kNm"] * 1e3 / PAPER["text"]["k2_Nm_per_rad"],
+                      "c2_table1": PAPER["table1"]["c2_Ns_per_m"],
+                      "fig5_frequencies_hz_at_table1": PAPER["fig5_frequencies_hz"][
+                          "printed_k2" if rd.k2 == "printed" else "geometric_k2"],
+                      "growth_rate": None,
+                      "note": "the paper gives no growth rates and no values at this point; "
+                              "its Table 1 point is listed for reference"},
+        })
+        traces[r] = (t, X, q)
+        log(f"  region {r:3s} k1/k2 = {x:.4g}, c2 = {c2:.0f}: {lead.mode} mode growth "
+            f"sim {lead.growth_rate_sim:+.3f} 1/s, eig {lead.growth_rate_eig:+.3f} 1/s "
+            f"({lead.relative_error:.1e})")
+    return checks, traces
+
+
+def _table_point(par: Params, rd: Readings) -> dict:
+    """Frequencies, shapes, eigenvalues and regions at Table 1's k1/k2 and c2."""
+    u0 = undamped_modes(par, with_kem=False)
+    u1 = undamped_modes(par, with_kem=True, reading=rd.k_em)
+    em_t = exact_modes(par)
+    eb_table = boundaries(par, rd)
+    paper = PAPER["fig5_frequencies_hz"]["printed_k2" if rd.k2 == "printed" else "geometric_k2"]
+    return {
+        "k1_over_k2": par.k1 / par.k2, "c2": par.c2,
+        "frequencies_hz": {
+            "paper_fig5_k_em_0": paper,
+            "ours_undamped_k_em_0": [m.frequency for m in u0],
+            "ours_undamped_k_em": [m.frequency for m in u1],
+            "ours_exact_damped": [em_t.frequency(n) for n in MODE_NAMES],
+            "difference_k_em_0": [m.frequency - f for m, f in zip(u0, paper)]},
+        "k_em_N_m_per_rad": [m.k_em for m in u1],
+        "mode_shapes_k_em_0": [m.shape.tolist() for m in u0],
+        "mode_shapes_k_em": [m.shape.tolist() for m in u1],
+        "exact_eigenvalues": {n: [[l.real, l.imag] for l in em_t.eigenvalues[n]] for n in MODE_NAMES},
+        "exact_region": region(em_t.growth("low") > 0, em_t.growth("high") > 0),
+        "energy_balance_boundaries": {"c_low": eb_table["low"], "c_high": eb_table["high"],
+                                      "c_rigid_field_held": eb_table["rigid"]},
+        "energy_balance_region": region(par.c2 < eb_table["low"], par.c2 < eb_table["high"]),
+        "rigid_limit_eigenvalues": [[l.real, l.imag] for l in rigid_limit(par)],
+    }
+
+
+def _regions_summary(m) -> dict:
+    """Region fractions, disagreements and boundary differences of the maps."""
+    xs, cs, xz, cz = m.xs, m.cs, m.xz, m.cz
+    return {
+        "grid": {"k1_over_k2": [float(xs[0]), float(xs[-1]), len(xs)], "c2": [0.0, m.c2_max, len(cs)]},
+        "fraction_exact": region_fractions(m.EX), "fraction_energy_balance": region_fractions(m.EB),
+        "fraction_exact_c_em_0": region_fractions(m.EX0),
+        "fraction_energy_balance_c_em_0": region_fractions(m.EB0),
+        "disagreement_fraction": float(np.mean(m.EX != m.EB)),
+        "disagreements": _disagreements(m.EX, m.EB, xs, cs),
+        "boundary_difference": _boundary_difference(m.bnd),
+        "c_em_effect": _c_em_effect(m.EX, m.EX0, m.EB, m.EB0),
+        "zoom": {"k1_over_k2": [float(xz[0]), float(xz[-1]), len(xz)], "c2": [0.0, m.c2_max, len(cz)],
+                 "veering_k1_over_k2": m.x_veer,
+                 "fraction_exact": region_fractions(m.EXz),
+                 "fraction_energy_balance": region_fractions(m.EBz),
+                 "disagreement_fraction": float(np.mean(m.EXz != m.EBz)),
+                 "disagreements": _disagreements(m.EXz, m.EBz, xz, cz),
+                 "boundary_difference": _boundary_difference(m.bnd_z)},
+        "no_field": {
+            "what": "current-fed motor: the lag removed (T = 0), so neither k_em nor p_equil; "
+                    "c_em kept",
+            "fraction_exact": region_fractions(m.EXnf),
+            "fraction_energy_balance": region_fractions(m.EBnf),
+            "disagreement_fraction": float(np.mean(m.EXnf != m.EBnf)),
+            "rigid_group_growth_range_per_s": [float(m.Gnf["rigid"].min()), float(m.Gnf["rigid"].max())]},
+    }
+
+
+def _unstable_summary(par: Params, rd: Readings, m) -> dict:
+    """The unstable modes of the exact model, and what the energy balance says of the rigid one."""
+    G, freq, unstable = m.G, m.freq, m.unstable
+    u1 = undamped_modes(par, with_kem=True, reading=rd.k_em)
+    return {
+        "rigid_group_unstable_fraction_of_map": float(np.mean(G["rigid"] > 0)),
+        "rigid_group_growth_range_per_s": [float(G["rigid"].min()), float(G["rigid"].max())],
+        "rigid_group_oscillating_anywhere": bool((freq["f_rigid_exact_hz"] > 0).any()),
+        "at_c2_table": unstable.groupby("mode")["re_per_s"].agg(["min", "max", "count"]).reset_index()
+        .to_dict(orient="records") if len(unstable) else [],
+        "energy_balance_of_field_held_rigid_mode": {
+            "frequency_hz": u1[0].frequency, "c_bar": boundaries(par, rd)["rigid"],
+            "note": "the paper applies the balance to the two elastic modes only; applied to "
+                    "the k_em-held rigid mode it predicts an oscillating instability at this "
+                    "frequency for any c2, while the exact roots are real"},
+        "min_mac_exact_vs_kem_shapes": {
+            n: float(freq[f"mac_{n}_exact_vs_kem_shape"].min()) for n in ("low", "high")},
+    }
+
+
+def _tables(m, checks, traces) -> dict[str, str]:
+    """The CSV files: Fig. 5 data, boundaries, the region map, unstable modes, the checks and traces."""
+    tables = {
+        "frequencies.csv": m.freq.to_csv(index=False),
+        "boundaries.csv": m.bnd.to_csv(index=False),
+        "region_map.csv": _map_frame(m.xs, m.cs, m.G, m.EX, m.EB, m.G0, m.EX0, m.EB0).to_csv(index=False),
+        "unstable_modes.csv": m.unstable.to_csv(index=False),
+        "time_domain_checks.csv": _checks_frame(checks).to_csv(index=False),
+        "boundaries_zoom.csv": m.bnd_z.to_csv(index=False)}
     for r, (t, X, q) in traces.items():
         df = pd.DataFrame(X, columns=["phi1", "phi2", "phi3", "w1", "w2", "w3", "T"], index=t)
         for name, v in q.items():
             df[f"q_{name}_re"] = np.real(v)
             df[f"q_{name}_im"] = np.imag(v)
         df.index.name = "time"
-        atomic_write_text(out_dir / f"time_domain_{r}.csv", df.to_csv())
-    report.plot_frequencies(freq, x_table, PAPER, rd, out_dir / "frequencies.png")
-    report.plot_regions(xs, cs, EX, EB, bnd, points, x_table, par, out_dir / "regions.png")
-    report.plot_regions(xz, cz, EXz, EBz, bnd_z, points, x_table, par, out_dir / "regions_zoom.png",
-                        zoom=True)
-    atomic_write_text(out_dir / "boundaries_zoom.csv", bnd_z.to_csv(index=False))
-    report.plot_growth(freq, G, xs, cs, par, x_table, out_dir / "growth_rates.png")
+        tables[f"time_domain_{r}.csv"] = df.to_csv()
+    return tables
+
+
+def _figures(m, par, rd, points, traces, checks) -> dict:
+    """The figures: file name -> draw(path)."""
+    x_table = par.k1 / par.k2
+    figures = {
+        "frequencies.png": lambda path: output.plot_frequencies(m.freq, x_table, PAPER, rd, path),
+        "regions.png": lambda path: output.plot_regions(m.xs, m.cs, m.EX, m.EB, m.bnd, points,
+                                                         x_table, par, path),
+        "regions_zoom.png": lambda path: output.plot_regions(m.xz, m.cz, m.EXz, m.EBz, m.bnd_z,
+                                                              points, x_table, par, path, zoom=True),
+        "growth_rates.png": lambda path: output.plot_growth(m.freq, m.G, m.xs, m.cs, par, x_table,
+                                                             path)}
     if traces:
-        report.plot_time_domain(traces, checks, out_dir / "time_domain.png")
-    summary["runtime_s"] = time.perf_counter() - t_start
-    atomic_write_text(out_dir / "report.md", report.markdown(summary, rd))
-    atomic_write_json(out_dir / "summary.json", _jsonable(summary))
-    log(f"  results in {out_dir} ({summary['runtime_s']:.1f} s)")
-    return summary
+        figures["time_domain.png"] = lambda path: output.plot_time_domain(traces, checks, path)
+    return figures
+
+
+def report(summary) -> str:
+    """report.md from the summary."""
+    return output.markdown(summary)
+
+
+def output_folder(rd: Readings = Readings(), **options) -> Path:
+    """results/dc_drive_stability/, or a sub-folder named by the switches that
+    differ from the default readings."""
+    out_dir = study.results_dir(STUDY)
+    if rd != Readings():
+        tag = "_".join(f"{k}-{v}" for k, v in asdict(rd).items() if v != getattr(Readings(), k))
+        out_dir = out_dir / f"alternative_{tag}"
+    return out_dir
 
 
 # ============================================================================ helpers
@@ -535,27 +579,34 @@ def _jsonable(obj):
 
 
 # ============================================================================ command line
-def main(argv=None):
-    ap = argparse.ArgumentParser(prog=f"python -m experiments.{STUDY}",
-                                 description=__doc__.split("\n\n")[0])
-    ap.add_argument("--k2", choices=["printed", "geometric"], default="printed",
-                    help="axle stiffness: printed 14e7 N.m/rad or G pi r^4/(2L) = 1.89e6")
-    ap.add_argument("--eta-split", action="store_true",
-                    help="Table 1's eta as the wheelset's total (eta/2 per wheel)")
-    ap.add_argument("--eta-power", choices=["sum", "difference"], default="sum",
-                    help="power fed by the slopes: eta(mu2^2 + mu3^2) or eq. (6)'s difference")
-    ap.add_argument("--boundary", choices=["general", "printed"], default="general",
-                    help="boundary c_i from the full balance, or eqs (16)/(17) literally")
-    ap.add_argument("--k-em", choices=["self", "limit"], default="self",
-                    help="k_em at the mode's own frequency, or the constant p/tau_e")
-    ap.add_argument("--sweep", choices=["k1", "k2"], default="k1",
-                    help="k1/k2 varied through k1 (k2 fixed) or through k2 (k1 fixed)")
-    ap.add_argument("--out", default=None, help="output folder (default results/dc_drive_stability)")
-    ap.add_argument("--fmu-dir", default=str(ROOT / "fmus"))
-    ap.add_argument("--quick", action="store_true", help="coarse grids, no alternatives")
-    ap.add_argument("--no-time-domain", action="store_true")
-    a = ap.parse_args(argv)
-    rd = Readings(k2=a.k2, eta_per_wheel=not a.eta_split, eta_power=a.eta_power,
-                  boundary=a.boundary, k_em=a.k_em, sweep=a.sweep)
-    kw = dict(n_ratio=41, n_c2=41, n_zoom=31, with_alternatives=False) if a.quick else {}
-    return run(out_dir=a.out, fmu_dir=Path(a.fmu_dir), rd=rd, time_domain=not a.no_time_domain, **kw)
+OPTIONS = [
+    (("--k2",), {"choices": ["printed", "geometric"], "default": "printed",
+                 "help": "axle stiffness: printed 14e7 N.m/rad or G pi r^4/(2L) = 1.89e6"}),
+    (("--eta-split",), {"action": "store_true",
+                        "help": "Table 1's eta as the wheelset's total (eta/2 per wheel)"}),
+    (("--eta-power",), {"choices": ["sum", "difference"], "default": "sum",
+                        "help": "power fed by the slopes: eta(mu2^2 + mu3^2) or eq. (6)'s "
+                                "difference"}),
+    (("--boundary",), {"choices": ["general", "printed"], "default": "general",
+                       "help": "boundary c_i from the full balance, or eqs (16)/(17) literally"}),
+    (("--k-em",), {"choices": ["self", "limit"], "default": "self",
+                   "help": "k_em at the mode's own frequency, or the constant p/tau_e"}),
+    (("--sweep",), {"choices": ["k1", "k2"], "default": "k1",
+                    "help": "k1/k2 varied through k1 (k2 fixed) or through k2 (k1 fixed)"}),
+    (("--quick",), {"action": "store_true", "help": "coarse grids, no alternatives"}),
+    (("--no-time-domain",), {"action": "store_true",
+                             "help": "skip the co-simulated free responses of the FMU drive"}),
+]
+
+
+def options(args) -> dict:
+    """The arguments of ``run`` from the parsed command line."""
+    rd = Readings(k2=args.k2, eta_per_wheel=not args.eta_split, eta_power=args.eta_power,
+                  boundary=args.boundary, k_em=args.k_em, sweep=args.sweep)
+    kw = dict(n_ratio=41, n_c2=41, n_zoom=31, with_alternatives=False) if args.quick else {}
+    return dict(fmu_dir=args.fmu_dir, rd=rd, time_domain=not args.no_time_domain, **kw)
+
+
+def main(argv=None) -> dict:
+    """``python -m experiments.dc_drive_stability``; returns the summary."""
+    return study.main(sys.modules[__name__], argv)

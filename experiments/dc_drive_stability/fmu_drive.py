@@ -27,16 +27,10 @@ import scipy.linalg
 
 from .model import Params, exact_modes, state_matrix
 
+# the FMUs of the drive (built by experiments.study.ensure_fmus)
 FMU_NAMES = ("DCMotorLag", "SpringDamper", "Wheel", "AdhesionSlope", "AdhesionSlopeInline")
 RECORD = ["motor.phi", "wheel1.phi", "wheel2.phi", "motor.w", "wheel1.w", "wheel2.w",
           "motor.tau_em"]
-
-
-def build_fmus(fmu_dir) -> dict[str, Path]:
-    """Build (or reuse, when up to date) the FMUs the drive needs."""
-    from tracdyn.builder import build_fmu, discover_exports
-    exports = {e.name: e for e in discover_exports("components")}
-    return {name: build_fmu(exports[name], Path(fmu_dir)).path for name in FMU_NAMES}
 
 
 def motor_inductance(par: Params) -> float:

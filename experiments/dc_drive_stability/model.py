@@ -115,6 +115,11 @@ class Readings:
 def readings(rd: Readings, par: Params) -> list[dict]:
     """Every reading of seed 000 this study makes: what is printed, what we
     use, why, and the alternative (with the switch that selects it)."""
+    return _readings_of_the_equations(rd, par) + _readings_of_the_balance(rd)
+
+
+def _readings_of_the_equations(rd: Readings, par: Params) -> list[dict]:
+    """Readings of Table 1 and of the equations of motion (2)-(5)."""
     kg = k2_geometric(par.axle_radius, par.axle_length)
     return [
         dict(item="axle stiffness k2",
@@ -161,6 +166,12 @@ def readings(rd: Readings, par: Params) -> list[dict]:
                  "negative damping",
              alternative="--eta-split: eta_kl = eta_kp = eta/2 (Table 1's eta as the wheelset's "
                          "total)" if rd.eta_per_wheel else "default: eta per wheel"),
+    ]
+
+
+def _readings_of_the_balance(rd: Readings) -> list[dict]:
+    """Readings of the frequencies, shapes and energy balance (6)-(17), and of the data."""
+    return [
         dict(item="eq. (13), natural frequencies",
              printed="(k1 - I_M^2 w^2 + k_em)(k2^2 - (k1 + k2 + I_kl w^2)(k2 + I_kp w^2)) = 0",
              used="det(K + k_em e1 e1^T - w^2 M) = 0 of the 3-mass chain: I_M for I_M^2, -I w^2 "

@@ -5,27 +5,14 @@ import math
 
 import numpy as np
 
-from tracdyn.io import atomic_write_with
+from experiments import study
 
 REGION_COLOURS = {"I": "#9ecae1", "II": "#fdae6b", "III": "#e5e5e5", "IV": "#d62728"}
 
 
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def _save(fig, path):
-    plt = _plt()
-    atomic_write_with(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
-    plt.close(fig)
-
-
 def plot_frequencies(freq, x_table, paper, rd, path):
     """The paper's Fig. 5: natural frequencies against k1/k2, with and without k_em."""
-    plt = _plt()
+    plt = study.pyplot()
     fig, ax = plt.subplots(figsize=(8, 5))
     x = freq["k1_over_k2"]
     colours = {"rigid": "tab:green", "low": "tab:blue", "high": "tab:red"}
@@ -51,7 +38,7 @@ def plot_frequencies(freq, x_table, paper, rd, path):
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, ncol=2, loc="upper left")
     fig.tight_layout()
-    _save(fig, path)
+    study.save_figure(fig, path)
 
 
 LINES = [("c_low_eb", "b-", 1.5, "c_low, energy balance"),
@@ -74,7 +61,7 @@ def _shade(ax, xs, cs, R):
 
 def plot_regions(xs, cs, EX, EB, bnd, points, x_table, par, path, zoom=False):
     """The paper's Fig. 6 side by side: energy balance (left), exact (right)."""
-    plt = _plt()
+    plt = study.pyplot()
     from matplotlib.patches import Patch
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.2), sharey=True)
     x = bnd["k1_over_k2"].values
@@ -126,13 +113,13 @@ def plot_regions(xs, cs, EX, EB, bnd, points, x_table, par, path, zoom=False):
                  "II low only, III none, IV both\n(elastic modes; the rigid/electromechanical mode, "
                  "unstable everywhere here, is in growth_rates.png)", fontsize=9)
     fig.tight_layout(rect=(0, 0.1, 1, 0.95))
-    _save(fig, path)
+    study.save_figure(fig, path)
 
 
 def plot_growth(freq, G, xs, cs, par, x_table, path):
     """Exact growth rates of the three groups against k1/k2 at Table 1's c2,
     and the rigid group's growth over the whole map."""
-    plt = _plt()
+    plt = study.pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
     ax = axes[0]
     x = freq["k1_over_k2"]
@@ -154,13 +141,13 @@ def plot_growth(freq, G, xs, cs, par, x_table, path):
     ax.set_ylabel("c2 [N.m.s/rad]")
     ax.set_title("rigid / electromechanical group (invisible to the energy balance)", fontsize=10)
     fig.tight_layout()
-    _save(fig, path)
+    study.save_figure(fig, path)
 
 
 def plot_time_domain(traces, checks, path):
     """Modal coordinates of the co-simulated free responses with the
     eigenvalue's envelope |q(0)| exp(Re(lambda) t)."""
-    plt = _plt()
+    plt = study.pyplot()
     present = [c for c in checks if c.get("present")]
     fig, axes = plt.subplots(len(present), 3, figsize=(15, 2.5 * len(present)), squeeze=False)
     for row, c in zip(axes, present):
@@ -183,7 +170,7 @@ def plot_time_domain(traces, checks, path):
     axes[0, 0].legend(fontsize=7)
     axes[0, 2].legend(fontsize=7)
     fig.tight_layout()
-    _save(fig, path)
+    study.save_figure(fig, path)
 
 
 # ============================================================================ report.md
@@ -197,12 +184,17 @@ def _fmt(v, spec=".4g"):
     return format(v, spec)
 
 
-def markdown(s, rd) -> str:
-    tp = s["table_point"]
-    fr = tp["frequencies_hz"]
-    reg = s["regions"]
-    um = s["unstable_modes"]
-    lin = s["linearisation"]
+def markdown(s) -> str:
+    """report.md of the study from its summary ``s``."""
+    L = []
+    for section in (_introduction, _key_numbers, _regions, _unstable_modes, _fmu_drive,
+                    _alternatives, _files):
+        L += section(s)
+    return "\n".join(L) + "\n"
+
+
+def _introduction(s) -> list[str]:
+    """The title, what the study does, the command and the readings of the paper."""
     L = []
     L.append("# dc_drive_stability: self-excited torsional vibration of seed 000's DC drive\n")
     L.append("Reproduces seed 000 (`000_8b8729578b3b3862.txt`): the natural frequencies against "
@@ -219,6 +211,14 @@ def markdown(s, rd) -> str:
     for r in s["readings"]:
         L.append(f"| {r['item']} | {r['printed']} | {r['used']} | {r['why']} | {r['alternative']} |")
     L.append("")
+    return L
+
+
+def _key_numbers(s) -> list[str]:
+    """The Table 1 point: the paper's numbers against ours."""
+    tp = s["table_point"]
+    fr = tp["frequencies_hz"]
+    L = []
     L.append("## Key numbers: paper against ours (Table 1 point, "
              f"k1/k2 = {tp['k1_over_k2']:.4g}, c2 = {tp['c2']:g})\n")
     L.append("| quantity | paper | ours |")
@@ -247,6 +247,13 @@ def markdown(s, rd) -> str:
              f"{'no real root' if not e13['second_factor_real_frequencies_hz'] else e13['second_factor_real_frequencies_hz']} |")
     L.append("")
     L.append("![frequencies](frequencies.png)\n")
+    return L
+
+
+def _regions(s) -> list[str]:
+    """Regions I-IV: energy balance against exact eigenvalues."""
+    reg = s["regions"]
+    L = []
     L.append("## Regions I-IV: energy balance against exact eigenvalues\n")
     L.append("| region | energy balance | exact | energy balance, c_em = 0 | exact, c_em = 0 |")
     L.append("|---|---|---|---|---|")
@@ -300,6 +307,13 @@ def markdown(s, rd) -> str:
              f"{nf['rigid_group_growth_range_per_s'][0]:.3g} to {nf['rigid_group_growth_range_per_s'][1]:.3g} 1/s.")
     L.append("\n![regions](regions.png)\n")
     L.append("![regions, zoom](regions_zoom.png)\n")
+    return L
+
+
+def _unstable_modes(s) -> list[str]:
+    """The unstable modes the energy balance cannot see."""
+    um = s["unstable_modes"]
+    L = []
     L.append("## Unstable modes the energy balance cannot see\n")
     rg = um["rigid_group_growth_range_per_s"]
     L.append(f"- The rigid-body rotation with the motor lag (the electromechanical mode) is unstable on "
@@ -328,6 +342,13 @@ def markdown(s, rd) -> str:
         for r in rows:
             L.append(f"| {r['mode']} | {r['min']:.3g} | {r['max']:.3g} | {r['count']} |")
     L.append("\n![growth rates](growth_rates.png)\n")
+    return L
+
+
+def _fmu_drive(s) -> list[str]:
+    """The FMU drive: linearisation and the time-domain checks."""
+    lin = s["linearisation"]
+    L = []
     L.append("## FMU drive: linearisation and time-domain checks\n")
     lt = lin["table_point"]
     tc = lin["transition_matrix_check"]
@@ -358,6 +379,12 @@ def markdown(s, rd) -> str:
                      f"{m['mode']} | {m['growth_rate_sim']:+.4f} | {m['growth_rate_eig']:+.4f} | "
                      f"{m['relative_error']:.1e} | {m['frequency_sim_hz']:.2f} | {m['frequency_eig_hz']:.2f} |")
     L.append("\n![time domain](time_domain.png)\n")
+    return L
+
+
+def _alternatives(s) -> list[str]:
+    """The alternative readings, one switch each."""
+    L = []
     if s["alternatives"]:
         L.append("## Alternative readings (one switch each, coarse 41 x 41 grid, c2 up to 1e4)\n")
         L.append("| switch | table-point frequencies k_em = 0 / k_em / exact [Hz] | regions exact I/II/III/IV | regions energy balance I/II/III/IV | disagreement | rigid unstable |")
@@ -370,13 +397,19 @@ def markdown(s, rd) -> str:
             L.append(f"| {a['switch']} = {a['value']} | {fx(f['no_kem'])}; {fx(f['kem'])}; {fx(f['exact'])} | "
                      f"{rx} | {rb} | {a['disagreement_fraction']:.1%} | {a['rigid_unstable_fraction']:.0%} |")
         L.append("")
+    return L
+
+
+def _files(s) -> list[str]:
+    """The files of the study."""
+    L = []
     L.append("## Files\n")
     L.append("summary.json (everything above), frequencies.csv (Fig. 5 data, MAC of the shapes), "
              "boundaries.csv (energy-balance and exact boundaries), region_map.csv (the grid: regions "
              "and growth rates, with and without c_em), unstable_modes.csv, time_domain_checks.csv, "
              "time_domain_<region>.csv (states and modal coordinates), frequencies.png, regions.png, "
              "growth_rates.png, time_domain.png.\n")
-    return "\n".join(L) + "\n"
+    return L
 
 
 def _claim_verdict(ce) -> str:
