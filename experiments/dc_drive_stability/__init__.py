@@ -35,10 +35,10 @@ import pandas as pd
 
 from experiments import study
 
-from . import fmu_drive, output
+from . import fmu_drive, output, results
 from .model import (MODE_NAMES, REGIONS, Params, Readings, boundaries, energy_boundary,
                     eq13_as_printed, exact_growths, exact_modes, k2_geometric, readings,
-                    region, rigid_limit, undamped_modes)
+                    region, undamped_modes)
 
 STUDY = "dc_drive_stability"
 # what the paper (and PARAMETERS.md 8(d), computed from the paper's data) prints
@@ -149,10 +149,6 @@ def exact_boundaries(par: Params, rd: Readings, xs, cs, G, expected) -> dict:
     return out
 
 
-def region_fractions(R) -> dict:
-    return {r: float(np.mean(R == r)) for r in REGIONS}
-
-
 def pick_points(EX, EB, xs, cs) -> dict:
     """One grid point per region of the exact map where the energy balance
     agrees, as far inside the region as the grid allows (distance transform
@@ -212,8 +208,8 @@ def alternatives(par_base: Params | None, rd: Readings, n: int = 41) -> list[dic
                         "no_kem": [m.frequency for m in u0], "kem": [m.frequency for m in u1],
                         "exact": [em.frequency(nm) for nm in MODE_NAMES]},
                     "table_point_growth_per_s": {nm: em.growth(nm) for nm in MODE_NAMES},
-                    "region_fraction_exact": region_fractions(EX),
-                    "region_fraction_energy_balance": region_fractions(EB),
+                    "region_fraction_exact": results.region_fractions(EX),
+                    "region_fraction_energy_balance": results.region_fractions(EB),
                     "disagreement_fraction": float(np.mean(EX != EB)),
                     "rigid_unstable_fraction": float(np.mean(G["rigid"] > 0))})
     return out
@@ -257,22 +253,23 @@ def run(fmu_dir=study.FMU_DIR, rd: Readings = Readings(), params: Params | None 
         "parameters": {**{k: v for k, v in par.as_dict().items()},
                        "k2_printed": 14e7, "k2_geometric": k2_geometric(par.axle_radius, par.axle_length),
                        "paper": PAPER},
-        "table_point": _table_point(par, rd),
-        "eq13_as_printed": _jsonable(eq13_as_printed(par, 0.0)),
-        "regions": _regions_summary(m),
-        "unstable_modes": _unstable_summary(par, rd, m),
+        "table_point": results.table_point(par, rd, PAPER),
+        "eq13_as_printed": results.jsonable(eq13_as_printed(par, 0.0)),
+        "regions": results.regions_summary(m),
+        "unstable_modes": results.unstable_summary(par, rd, m),
         "linearisation": {
             "table_point": {"route": lin_t["route"], "error": lin_t["error"],
                             "max_rel_entry_error_vs_study": lin_t["max_rel_entry_error"]},
-            "transition_matrix_check": _jsonable(trans),
+            "transition_matrix_check": results.jsonable(trans),
         },
         "time_domain_checks": checks,
         "alternatives": alt,
         "fmus": {k: str(Path(v).name) for k, v in fmus.items()},
         "runtime_s": time.perf_counter() - t_start,
     }
-    return study.Outcome(summary, _tables(m, checks, traces), _figures(m, par, rd, points, traces, checks),
-                         json=_jsonable(summary))
+    return study.Outcome(summary, results.csv_tables(m, checks, traces),
+                         _figures(m, par, rd, points, traces, checks),
+                         json=results.jsonable(summary))
 
 
 def maps(par: Params, rd: Readings, xs, n_c2, c2_max, n_zoom, zoom_span) -> SimpleNamespace:
@@ -355,101 +352,6 @@ def time_domain_checks(par: Params, rd: Readings, fmu_dir, points, log=print):
     return checks, traces
 
 
-def _table_point(par: Params, rd: Readings) -> dict:
-    """Frequencies, shapes, eigenvalues and regions at Table 1's k1/k2 and c2."""
-    u0 = undamped_modes(par, with_kem=False)
-    u1 = undamped_modes(par, with_kem=True, reading=rd.k_em)
-    em_t = exact_modes(par)
-    eb_table = boundaries(par, rd)
-    paper = PAPER["fig5_frequencies_hz"]["printed_k2" if rd.k2 == "printed" else "geometric_k2"]
-    return {
-        "k1_over_k2": par.k1 / par.k2, "c2": par.c2,
-        "frequencies_hz": {
-            "paper_fig5_k_em_0": paper,
-            "ours_undamped_k_em_0": [m.frequency for m in u0],
-            "ours_undamped_k_em": [m.frequency for m in u1],
-            "ours_exact_damped": [em_t.frequency(n) for n in MODE_NAMES],
-            "difference_k_em_0": [m.frequency - f for m, f in zip(u0, paper)]},
-        "k_em_N_m_per_rad": [m.k_em for m in u1],
-        "mode_shapes_k_em_0": [m.shape.tolist() for m in u0],
-        "mode_shapes_k_em": [m.shape.tolist() for m in u1],
-        "exact_eigenvalues": {n: [[l.real, l.imag] for l in em_t.eigenvalues[n]] for n in MODE_NAMES},
-        "exact_region": region(em_t.growth("low") > 0, em_t.growth("high") > 0),
-        "energy_balance_boundaries": {"c_low": eb_table["low"], "c_high": eb_table["high"],
-                                      "c_rigid_field_held": eb_table["rigid"]},
-        "energy_balance_region": region(par.c2 < eb_table["low"], par.c2 < eb_table["high"]),
-        "rigid_limit_eigenvalues": [[l.real, l.imag] for l in rigid_limit(par)],
-    }
-
-
-def _regions_summary(m) -> dict:
-    """Region fractions, disagreements and boundary differences of the maps."""
-    xs, cs, xz, cz = m.xs, m.cs, m.xz, m.cz
-    return {
-        "grid": {"k1_over_k2": [float(xs[0]), float(xs[-1]), len(xs)], "c2": [0.0, m.c2_max, len(cs)]},
-        "fraction_exact": region_fractions(m.EX), "fraction_energy_balance": region_fractions(m.EB),
-        "fraction_exact_c_em_0": region_fractions(m.EX0),
-        "fraction_energy_balance_c_em_0": region_fractions(m.EB0),
-        "disagreement_fraction": float(np.mean(m.EX != m.EB)),
-        "disagreements": _disagreements(m.EX, m.EB, xs, cs),
-        "boundary_difference": _boundary_difference(m.bnd),
-        "c_em_effect": _c_em_effect(m.EX, m.EX0, m.EB, m.EB0),
-        "zoom": {"k1_over_k2": [float(xz[0]), float(xz[-1]), len(xz)], "c2": [0.0, m.c2_max, len(cz)],
-                 "veering_k1_over_k2": m.x_veer,
-                 "fraction_exact": region_fractions(m.EXz),
-                 "fraction_energy_balance": region_fractions(m.EBz),
-                 "disagreement_fraction": float(np.mean(m.EXz != m.EBz)),
-                 "disagreements": _disagreements(m.EXz, m.EBz, xz, cz),
-                 "boundary_difference": _boundary_difference(m.bnd_z)},
-        "no_field": {
-            "what": "current-fed motor: the lag removed (T = 0), so neither k_em nor p_equil; "
-                    "c_em kept",
-            "fraction_exact": region_fractions(m.EXnf),
-            "fraction_energy_balance": region_fractions(m.EBnf),
-            "disagreement_fraction": float(np.mean(m.EXnf != m.EBnf)),
-            "rigid_group_growth_range_per_s": [float(m.Gnf["rigid"].min()), float(m.Gnf["rigid"].max())]},
-    }
-
-
-def _unstable_summary(par: Params, rd: Readings, m) -> dict:
-    """The unstable modes of the exact model, and what the energy balance says of the rigid one."""
-    G, freq, unstable = m.G, m.freq, m.unstable
-    u1 = undamped_modes(par, with_kem=True, reading=rd.k_em)
-    return {
-        "rigid_group_unstable_fraction_of_map": float(np.mean(G["rigid"] > 0)),
-        "rigid_group_growth_range_per_s": [float(G["rigid"].min()), float(G["rigid"].max())],
-        "rigid_group_oscillating_anywhere": bool((freq["f_rigid_exact_hz"] > 0).any()),
-        "at_c2_table": unstable.groupby("mode")["re_per_s"].agg(["min", "max", "count"]).reset_index()
-        .to_dict(orient="records") if len(unstable) else [],
-        "energy_balance_of_field_held_rigid_mode": {
-            "frequency_hz": u1[0].frequency, "c_bar": boundaries(par, rd)["rigid"],
-            "note": "the paper applies the balance to the two elastic modes only; applied to "
-                    "the k_em-held rigid mode it predicts an oscillating instability at this "
-                    "frequency for any c2, while the exact roots are real"},
-        "min_mac_exact_vs_kem_shapes": {
-            n: float(freq[f"mac_{n}_exact_vs_kem_shape"].min()) for n in ("low", "high")},
-    }
-
-
-def _tables(m, checks, traces) -> dict[str, str]:
-    """The CSV files: Fig. 5 data, boundaries, the region map, unstable modes, the checks and traces."""
-    tables = {
-        "frequencies.csv": m.freq.to_csv(index=False),
-        "boundaries.csv": m.bnd.to_csv(index=False),
-        "region_map.csv": _map_frame(m.xs, m.cs, m.G, m.EX, m.EB, m.G0, m.EX0, m.EB0).to_csv(index=False),
-        "unstable_modes.csv": m.unstable.to_csv(index=False),
-        "time_domain_checks.csv": _checks_frame(checks).to_csv(index=False),
-        "boundaries_zoom.csv": m.bnd_z.to_csv(index=False)}
-    for r, (t, X, q) in traces.items():
-        df = pd.DataFrame(X, columns=["phi1", "phi2", "phi3", "w1", "w2", "w3", "T"], index=t)
-        for name, v in q.items():
-            df[f"q_{name}_re"] = np.real(v)
-            df[f"q_{name}_im"] = np.imag(v)
-        df.index.name = "time"
-        tables[f"time_domain_{r}.csv"] = df.to_csv()
-    return tables
-
-
 def _figures(m, par, rd, points, traces, checks) -> dict:
     """The figures: file name -> draw(path)."""
     x_table = par.k1 / par.k2
@@ -490,92 +392,6 @@ def _leading_check(r, byname):
     if r == "III":
         return max((byname["low"], byname["high"]), key=lambda c: c.growth_rate_eig)
     return max((byname["low"], byname["high"]), key=lambda c: c.growth_rate_eig)
-
-
-def _disagreements(EX, EB, xs, cs) -> list[dict]:
-    """Runs of disagreeing cells, per k1/k2 column, compressed into a list."""
-    out = []
-    for i, x in enumerate(xs):
-        js = np.where(EX[:, i] != EB[:, i])[0]
-        if len(js):
-            out.append({"k1_over_k2": float(x), "c2_from": float(cs[js.min()]),
-                        "c2_to": float(cs[js.max()]), "cells": int(len(js)),
-                        "exact": sorted(set(EX[js, i])), "energy_balance": sorted(set(EB[js, i]))})
-    return out
-
-
-def _boundary_difference(bnd: pd.DataFrame) -> dict:
-    out = {}
-    for n in ("low", "high"):
-        eb, ex = bnd[f"c_{n}_eb"].values, bnd[f"c_{n}_exact"].values
-        ok = np.isfinite(eb) & np.isfinite(ex) & (eb > 0)
-        if ok.any():
-            rel = np.abs(ex[ok] - eb[ok]) / eb[ok]
-            k = int(np.argmax(rel))
-            out[n] = {"max_relative_difference": float(rel[k]),
-                      "at_k1_over_k2": float(bnd["k1_over_k2"].values[ok][k]),
-                      "median_relative_difference": float(np.median(rel)),
-                      "c_eb_there": float(eb[ok][k]), "c_exact_there": float(ex[ok][k])}
-    return out
-
-
-def _c_em_effect(EX, EX0, EB, EB0) -> dict:
-    f = region_fractions
-    return {"exact": {r: [f(EX)[r], f(EX0)[r]] for r in REGIONS},
-            "energy_balance": {r: [f(EB)[r], f(EB0)[r]] for r in REGIONS},
-            "columns": ["c_em = Table 1", "c_em = 0"],
-            "paper_claim": "without c_em region IV expands and region I shrinks",
-            "claim_check": {
-                "exact": {"IV_expands": bool(f(EX0)["IV"] > f(EX)["IV"]),
-                          "I_shrinks": bool(f(EX0)["I"] < f(EX)["I"])},
-                "energy_balance": {"IV_expands": bool(f(EB0)["IV"] > f(EB)["IV"]),
-                                   "I_shrinks": bool(f(EB0)["I"] < f(EB)["I"])}},
-            "cells_changed_exact": int(np.sum(EX != EX0)),
-            "cells_changed_energy_balance": int(np.sum(EB != EB0))}
-
-
-def _map_frame(xs, cs, G, EX, EB, G0, EX0, EB0) -> pd.DataFrame:
-    X, C = np.meshgrid(xs, cs)
-    return pd.DataFrame({"k1_over_k2": X.ravel(), "c2": C.ravel(),
-                         "region_exact": EX.ravel(), "region_energy_balance": EB.ravel(),
-                         "growth_low": G["low"].ravel(), "growth_high": G["high"].ravel(),
-                         "growth_rigid": G["rigid"].ravel(),
-                         "region_exact_cem0": EX0.ravel(), "region_energy_balance_cem0": EB0.ravel(),
-                         "growth_low_cem0": G0["low"].ravel(), "growth_high_cem0": G0["high"].ravel(),
-                         "growth_rigid_cem0": G0["rigid"].ravel()})
-
-
-def _checks_frame(checks) -> pd.DataFrame:
-    rows = []
-    for c in checks:
-        for m in c.get("modes", []) or [{}]:
-            rows.append({"region": c["region"], "k1_over_k2": c.get("k1_over_k2"), "c2": c.get("c2"),
-                         "mode": m.get("mode"), "growth_rate_sim": m.get("growth_rate_sim"),
-                         "growth_rate_eig": m.get("growth_rate_eig"),
-                         "relative_error": m.get("relative_error"),
-                         "frequency_sim_hz": m.get("frequency_sim_hz"),
-                         "frequency_eig_hz": m.get("frequency_eig_hz")})
-    return pd.DataFrame(rows)
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, complex):
-        return [obj.real, obj.imag]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (np.floating,)):
-        return float(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    return obj
 
 
 # ============================================================================ command line
