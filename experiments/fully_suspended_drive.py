@@ -457,85 +457,12 @@ def report(s) -> str:
          "Drive: `tracdyn.drives.fully_suspended_drive()` (7 inertias, gear ratio 3.9). "
          f"Tolerance: {s['tolerance']}. Worst error: {s['worst_error_in_tolerances']:.2f} of the "
          f"tolerance; all within: {s['all_within_tolerance']}; Table 2 characters met: "
-         f"{s['mode_characters_ok']}.", "",
-         "## Parameters", "", "| parameter | value | unit | status | how |",
-         "|---|---|---|---|---|"]
-    for p in s["parameters"]:
-        L.append(f"| {p['name']} | {p['value']:.5g} | {p['unit']} | {p['status']} | {p['how']} |")
-    L += ["", "## Table 1 (S001, S002)", "",
-          "| mode | published [Hz] | ours [Hz] | difference [Hz] | tolerance [Hz] "
-          "| PARAMETERS.md 6.2 [Hz] |",
-          "|---|---|---|---|---|---|"]
-    for r, q in zip(s["table1"], s["parameters_6_2"]["table1"]):
-        L.append(f"| {r['mode']} | {r['published_hz']:.0f} | {r['ours_hz']:.2f} | "
-                 f"{r['difference_hz']:+.2f} | {r['tolerance_hz']:.2f} | {q['ours_hz']:.1f} |")
-    L += ["", "## Table 4 (S002): modes 5 and 7 against k_R", "",
-          "| k_R [%] | f5 pub | f5 ours | diff | f7 pub | f7 ours | diff | 6.2: f5, f7 |",
-          "|---|---|---|---|---|---|---|---|"]
-    for r, q in zip(s["table4"], s["parameters_6_2"]["table4"]):
-        L.append(f"| {r['k_R_percent']} | {r['f5_published_hz']:.0f} | {r['f5_hz']:.1f} | "
-                 f"{r['f5_difference_hz']:+.1f} | {r['f7_published_hz']:.0f} | {r['f7_hz']:.1f} | "
-                 f"{r['f7_difference_hz']:+.1f} | {q['f5_hz']:.0f}, {q['f7_hz']:.0f} |")
-    L += ["", f"PARAMETERS.md 6.2 misses Table 4 by up to "
-          f"{s['parameters_6_2']['worst_error_in_tolerances']:.1f} tolerances: its mode 5 has too "
-          "little rotor-shaft strain (Table 4's slope needs about 55 %).", "",
-          "Strain share of k_R: ours against the published slope (s = 2 d ln f / d ln k_R, from "
-          "rounded values):", "",
-          "| k_R [%] | mode 5 implied | mode 5 ours | mode 7 implied | mode 7 ours |",
-          "|---|---|---|---|---|"]
-    sh = {x["mode"]: x for x in s["rotor_shaft_strain_share"]}
-    for k, pct in enumerate(sh[5]["k_R_percent"]):
-        L.append(f"| {pct:.0f} | {sh[5]['implied_by_table4'][k]:.2f} | {sh[5]['ours'][k]:.2f} | "
-                 f"{sh[7]['implied_by_table4'][k]:.2f} | {sh[7]['ours'][k]:.2f} |")
-    L += ["", "## Table 2: mode characters (energy shares)", "",
-          "| mode | f [Hz] | Table 2 | kinetic shares | strain shares | largest angles (shape) |",
-          "|---|---|---|---|---|---|"]
-    for m in s["modes"]:
-        kin = ", ".join(f"{k} {v:.2f}" for k, v in sorted(m["kinetic"].items(), key=lambda t: -t[1])
-                        if v >= 0.05)
-        st = ", ".join(f"{k} {v:.2f}" for k, v in sorted(m["strain"].items(), key=lambda t: -t[1])
-                       if v >= 0.05)
-        ang = ", ".join(f"{k} {v:+.2f}" for k, v in m["shape"].items() if abs(v) >= 0.25)
-        L.append(f"| {m['mode']} | {m['frequency_hz']:.1f} | {m['table2']} | {kin} | {st or '-'} "
-                 f"| {ang} |")
-    L += ["", "Checked bounds:", "", "| mode | bound | share | ok | 6.2 share | 6.2 ok |",
-          "|---|---|---|---|---|---|"]
-    for c, q in zip(s["mode_characters"], s["parameters_6_2"]["mode_characters"]):
-        op = ">=" if c["bound"] == "min" else "<="
-        L.append(f"| {c['mode']} | {c['kind']} {'+'.join(c['group'])} {op} {c['limit']} | "
-                 f"{c['share']:.3f} | {c['ok']} | {q['share']:.3f} | {q['ok']} |")
-    u = s["undetermined"]
-    L += ["", "## What the frequencies cannot determine", "",
-          "Sensitivity matrix d ln f / d ln p over the 32 published frequencies (Table 1 and the "
-          "13 other rows of Table 4) and all 13 parameters; singular values relative to the "
-          f"largest, 'undetermined' below {NULL_RTOL:g}:", "",
-          "| fixed | singular values | undetermined | weakest direction |", "|---|---|---|---|"]
-    for st in u["steps"]:
-        sv = ", ".join(f"{x:.1e}" for x in st["singular_values_relative"][-5:])
-        L.append(f"| {', '.join(st['fixed']) or '-'} | ... {sv} | {st['n_undetermined']} | "
-                 f"{st['weakest_direction']} |")
-    L += ["", "Exact invariances (|S v| / |S| |v|): " + "; ".join(
-        f"{k} {v['relative_change_of_frequencies']:.1e}"
-        for k, v in u["exact_invariances"].items()),
-          ""]
-    L += [f"- {x}" for x in u["summary"]]
-    L += ["", "How they were fixed:", ""] + [f"- **{k}**: {v}" for k, v in u["how_fixed"].items()]
-    w = u["steps"][-1]["weakest_in_tolerances"]
-    L += ["", f"Weakest remaining direction of the stored drive: {w['direction']}; moving ln p by "
-          f"{w['step_for_one_tolerance_rms']:.2f} along it changes the residuals by one tolerance "
-          "(root-sum-square): J_hs_a against J_hs_b is determined only roughly.", "",
-          "Drives the data cannot tell apart from the stored one (largest change of any of the 6 "
-          "elastic frequencies at any of the 14 k_R rows; refits are made to the stored drive's "
-          "own frequencies):", "",
-          "| change | largest frequency change |", "|---|---|"]
-    for e in u["equivalent_drives"]:
-        if "J_gear_plus_hollow_shaft" not in e:
-            L.append(f"| {e['change']} | {e['largest_frequency_change_hz']:.1e} Hz |")
-        else:
-            L.append(f"| {e['change']} (J_gear + J_hs = {e['J_gear_plus_hollow_shaft']:.1f}) | "
-                     f"{e['largest_frequency_change_hz']:.1e} Hz; against the published values "
-                     f"{e['worst_error_in_tolerances']:.2f} tolerances, Table 2 "
-                     f"{'met' if e['characters_ok'] else 'NOT met'} |")
+         f"{s['mode_characters_ok']}.", "", "## Parameters", ""]
+    L += study.markdown_table(
+        ["parameter", "value", "unit", "status", "how"],
+        [[p["name"], f"{p['value']:.5g}", p["unit"], p["status"], p["how"]]
+         for p in s["parameters"]])
+    L += _tables_1_and_4(s) + _mode_characters(s) + _undetermined(s)
     L += ["", "## Readings of the papers", ""] + [f"- {c}" for c in s["readings"]]
     L += ["", "## Conflicts", ""] + [f"- {c}" for c in s["conflicts"]]
     ident = s["identification"]
@@ -546,6 +473,95 @@ def report(s) -> str:
           f"difference {max(map(abs, ident['relative_difference_to_stored'].values())):.1e}).",
           "", "Figures: mode_shapes.png, table4.png, singular_values.png.", ""]
     return "\n".join(L)
+
+
+def _tables_1_and_4(s) -> list[str]:
+    """report.md: Tables 1 and 4 against ours and PARAMETERS.md 6.2, and the k_R strain shares."""
+    old = s["parameters_6_2"]
+    L = ["", "## Table 1 (S001, S002)", ""]
+    L += study.markdown_table(
+        ["mode", "published [Hz]", "ours [Hz]", "difference [Hz]", "tolerance [Hz]",
+         "PARAMETERS.md 6.2 [Hz]"],
+        [[r["mode"], f"{r['published_hz']:.0f}", f"{r['ours_hz']:.2f}",
+          f"{r['difference_hz']:+.2f}", f"{r['tolerance_hz']:.2f}", f"{q['ours_hz']:.1f}"]
+         for r, q in zip(s["table1"], old["table1"])])
+    L += ["", "## Table 4 (S002): modes 5 and 7 against k_R", ""]
+    L += study.markdown_table(
+        ["k_R [%]", "f5 pub", "f5 ours", "diff", "f7 pub", "f7 ours", "diff", "6.2: f5, f7"],
+        [[r["k_R_percent"], f"{r['f5_published_hz']:.0f}", f"{r['f5_hz']:.1f}",
+          f"{r['f5_difference_hz']:+.1f}", f"{r['f7_published_hz']:.0f}", f"{r['f7_hz']:.1f}",
+          f"{r['f7_difference_hz']:+.1f}", f"{q['f5_hz']:.0f}, {q['f7_hz']:.0f}"]
+         for r, q in zip(s["table4"], old["table4"])])
+    L += ["", f"PARAMETERS.md 6.2 misses Table 4 by up to "
+          f"{old['worst_error_in_tolerances']:.1f} tolerances: its mode 5 has too "
+          "little rotor-shaft strain (Table 4's slope needs about 55 %).", "",
+          "Strain share of k_R: ours against the published slope (s = 2 d ln f / d ln k_R, from "
+          "rounded values):", ""]
+    sh = {x["mode"]: x for x in s["rotor_shaft_strain_share"]}
+    L += study.markdown_table(
+        ["k_R [%]", "mode 5 implied", "mode 5 ours", "mode 7 implied", "mode 7 ours"],
+        [[f"{pct:.0f}"] + [f"{sh[m][key][k]:.2f}" for m in (5, 7)
+                           for key in ("implied_by_table4", "ours")]
+         for k, pct in enumerate(sh[5]["k_R_percent"])])
+    return L
+
+
+def _mode_characters(s) -> list[str]:
+    """report.md: Table 2, the energy shares of each mode and the checked bounds."""
+    def shares(d):
+        return ", ".join(f"{k} {v:.2f}" for k, v in sorted(d.items(), key=lambda t: -t[1])
+                         if v >= 0.05)
+    L = ["", "## Table 2: mode characters (energy shares)", ""]
+    L += study.markdown_table(
+        ["mode", "f [Hz]", "Table 2", "kinetic shares", "strain shares", "largest angles (shape)"],
+        [[m["mode"], f"{m['frequency_hz']:.1f}", m["table2"], shares(m["kinetic"]),
+          shares(m["strain"]) or "-",
+          ", ".join(f"{k} {v:+.2f}" for k, v in m["shape"].items() if abs(v) >= 0.25)]
+         for m in s["modes"]])
+    L += ["", "Checked bounds:", ""]
+    L += study.markdown_table(
+        ["mode", "bound", "share", "ok", "6.2 share", "6.2 ok"],
+        [[c["mode"], f"{c['kind']} {'+'.join(c['group'])} "
+                     f"{'>=' if c['bound'] == 'min' else '<='} {c['limit']}",
+          f"{c['share']:.3f}", c["ok"], f"{q['share']:.3f}", q["ok"]]
+         for c, q in zip(s["mode_characters"], s["parameters_6_2"]["mode_characters"])])
+    return L
+
+
+def _undetermined(s) -> list[str]:
+    """report.md: the singular values, the invariances, how they were fixed, equivalent drives."""
+    u = s["undetermined"]
+    L = ["", "## What the frequencies cannot determine", "",
+         "Sensitivity matrix d ln f / d ln p over the 32 published frequencies (Table 1 and the "
+         "13 other rows of Table 4) and all 13 parameters; singular values relative to the "
+         f"largest, 'undetermined' below {NULL_RTOL:g}:", ""]
+    L += study.markdown_table(
+        ["fixed", "singular values", "undetermined", "weakest direction"],
+        [[", ".join(st["fixed"]) or "-",
+          "... " + ", ".join(f"{x:.1e}" for x in st["singular_values_relative"][-5:]),
+          st["n_undetermined"], st["weakest_direction"]] for st in u["steps"]])
+    L += ["", "Exact invariances (|S v| / |S| |v|): " + "; ".join(
+        f"{k} {v['relative_change_of_frequencies']:.1e}"
+        for k, v in u["exact_invariances"].items()), ""]
+    L += [f"- {x}" for x in u["summary"]]
+    L += ["", "How they were fixed:", ""] + [f"- **{k}**: {v}" for k, v in u["how_fixed"].items()]
+    w = u["steps"][-1]["weakest_in_tolerances"]
+    L += ["", f"Weakest remaining direction of the stored drive: {w['direction']}; moving ln p by "
+          f"{w['step_for_one_tolerance_rms']:.2f} along it changes the residuals by one tolerance "
+          "(root-sum-square): J_hs_a against J_hs_b is determined only roughly.", "",
+          "Drives the data cannot tell apart from the stored one (largest change of any of the 6 "
+          "elastic frequencies at any of the 14 k_R rows; refits are made to the stored drive's "
+          "own frequencies):", ""]
+    rows = []
+    for e in u["equivalent_drives"]:
+        if "J_gear_plus_hollow_shaft" not in e:
+            rows.append([e["change"], f"{e['largest_frequency_change_hz']:.1e} Hz"])
+        else:
+            rows.append([f"{e['change']} (J_gear + J_hs = {e['J_gear_plus_hollow_shaft']:.1f})",
+                         f"{e['largest_frequency_change_hz']:.1e} Hz; against the published "
+                         f"values {e['worst_error_in_tolerances']:.2f} tolerances, Table 2 "
+                         f"{'met' if e['characters_ok'] else 'NOT met'}"])
+    return L + study.markdown_table(["change", "largest frequency change"], rows)
 
 
 if __name__ == "__main__":
