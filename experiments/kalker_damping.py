@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from experiments import study
+from tracdyn.builder import ensure_fmus
 from experiments.published import TABLE2
 from tracdyn.analysis.modes import plot_mode_shapes
 from tracdyn.analysis.signals import fit_damped_sine
@@ -327,7 +328,7 @@ def run(fmu_dir=study.FMU_DIR, quick=False) -> study.Outcome:
 def time_domain_checks(chain, fmu_dir, quick=False) -> list[dict]:
     """Co-simulations at c11/4, above its retuning speed: the decay of the
     wheelset mode against the linear prediction with the law's small-creep slope."""
-    study.ensure_fmus(FMU_NAMES, fmu_dir)
+    ensure_fmus(FMU_NAMES, fmu_dir)
     checks = []
     # (speed, law, Polach set, kick): Kalker's law at three speeds with a large kick (creep up to
     # about 1 %), Polach's nonlinear law with a kick small enough for its initial slope

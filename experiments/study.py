@@ -51,15 +51,6 @@ def results_dir(study: str) -> Path:
     return ROOT / "results" / study
 
 
-def _ensure_fmus(names=None, out_dir="fmus", force=False, progress=None) -> dict[str, Path]:
-    """Build (or reuse, when up to date) the FMUs ``names`` (default all) into ``out_dir``."""
-    # replace by tracdyn.builder.ensure_fmus after the merge
-    from tracdyn.builder import build_fmu, discover_exports
-    exports = {e.name: e for e in discover_exports("components")}
-    return {n: build_fmu(exports[n], Path(out_dir), force=force).path for n in names or exports}
-
-
-ensure_fmus = _ensure_fmus   # the studies' name for it; after the merge: the builder's
 
 
 # ------------------------------------------------------------------ tables and figures

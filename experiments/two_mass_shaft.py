@@ -14,6 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from experiments import study
+from tracdyn.builder import ensure_fmus
 from tracdyn.analysis.signals import fit_damped_sine
 
 STUDY = "two_mass_shaft"
@@ -50,7 +51,7 @@ def cosimulate(fmu_dir, stop=0.05, step=1e-5, w0=10.0):
 def run(fmu_dir=study.FMU_DIR) -> study.Outcome:
     """The assembly FMU with both solvers and the three-FMU co-simulation,
     against the analytic frequency."""
-    fmu_path = study.ensure_fmus(["TwoMassShaft", "Inertia", "SpringDamper"],
+    fmu_path = ensure_fmus(["TwoMassShaft", "Inertia", "SpringDamper"],
                                  fmu_dir)["TwoMassShaft"]
     f_analytic = math.sqrt(C * (J1 + J2) / (J1 * J2)) / (2 * math.pi)
     rows, frames = [], {}

@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from experiments import study
+from tracdyn.builder import ensure_fmus
 
 from . import fmu_drive, output, results
 from .model import (MODE_NAMES, REGIONS, Params, Readings, boundaries, energy_boundary,
@@ -234,7 +235,7 @@ def run(fmu_dir=study.FMU_DIR, rd: Readings = Readings(), params: Params | None 
     log(f"  maps {len(m.xs)} x {len(m.cs)} done ({time.perf_counter() - t_start:.1f} s)")
 
     # ---- FMU drive: linearisation and free responses
-    fmus = study.ensure_fmus(fmu_drive.FMU_NAMES, fmu_dir)
+    fmus = ensure_fmus(fmu_drive.FMU_NAMES, fmu_dir)
     lin_t = fmu_drive.linearize(par, fmu_dir)
     trans = fmu_drive.transition_check(par, fmu_dir)
     points = pick_points(m.EX, m.EB, m.xs, m.cs)

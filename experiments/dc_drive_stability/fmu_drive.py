@@ -27,7 +27,7 @@ import scipy.linalg
 
 from .model import Params, exact_modes, state_matrix
 
-# the FMUs of the drive (built by experiments.study.ensure_fmus)
+# the FMUs of the drive (built by tracdyn.builder.ensure_fmus)
 FMU_NAMES = ("DCMotorLag", "SpringDamper", "Wheel", "AdhesionSlope", "AdhesionSlopeInline")
 RECORD = ["motor.phi", "wheel1.phi", "wheel2.phi", "motor.w", "wheel1.w", "wheel2.w",
           "motor.tau_em"]
