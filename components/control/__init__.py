@@ -1,0 +1,2 @@
+"""Traction control: sampled (digital) controllers that act on the torque
+reference of a drive, such as the stick-slip (anti-slip) protection."""
