@@ -204,3 +204,28 @@ def test_release_threshold_not_below_detection_threshold_is_refused(protection, 
 def test_sample_period_beyond_its_bound_is_refused(protection):
     where, message = refusal(protection, "Ts", 1.0)
     assert where == "set" and "Ts" in message
+
+
+@pytest.mark.parametrize("algorithm", ["gauss_seidel", "implicit"])
+def test_runs_in_a_topology_with_inputs_from_the_master(protection, algorithm):
+    """The same protection as an instance of a co-simulation topology, its inputs
+    functions of time set by the master: detection t_delay after the first sample
+    above v_on, the full cut-back t_reduce later (values read at a communication
+    point that is a sample instant are those held before that sample)."""
+    from tracdyn.master import Topology
+
+    p = DEFAULTS
+    t_on = 0.0505                                   # slip step, between samples
+    drive = Topology(step_size=p["Ts"], algorithm=algorithm)
+    drive.add("slip", protection)
+    drive.set_input("slip.v", V)
+    drive.set_input("slip.w_wheel", lambda t: (V + (2 * p["v_on"] if t > t_on else 0.0)) / R)
+    drive.set_input("slip.M_ref_in", 6000.0)
+    df = drive.simulate(0.3, ["slip.M_ref", "slip.active", "slip.t_detect"])
+    assert df.attrs["status"] == "completed"
+    t_d = first_sample_at_or_after(t_on, p["Ts"]) + p["t_delay"]
+    assert df["slip.t_detect"].iloc[-1] == pytest.approx(t_d, abs=1e-9)
+    t = df.index.to_numpy()
+    assert np.all(df["slip.M_ref"].to_numpy()[t < t_d + p["Ts"] / 2] == 6000.0)
+    reduced = t > t_d + p["t_reduce"] + 1.5 * p["Ts"]
+    assert np.allclose(df["slip.M_ref"].to_numpy()[reduced], 6000.0 * (1 - p["cut_back"]))

@@ -41,6 +41,9 @@ class StickSlipProtection(Component):
     where the factor is, and a new detection during the recovery reduces from
     there. A slip condition that starts at t_c (between samples) is detected at
     the sample t_d with ``t_c + t_delay <= t_d < t_c + t_delay + Ts``.
+    A sample due at a communication point fires at the start of the doStep
+    that begins there, with the inputs the master has just set; outputs read
+    at that point are the values held before it.
 
     Outputs: ``M_ref``, ``factor``, ``active`` (Real 0/1, 1 while the
     protection acts), ``t_detect`` (time of the first detection, -1 before it),
