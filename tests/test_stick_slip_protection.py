@@ -206,6 +206,43 @@ def test_sample_period_beyond_its_bound_is_refused(protection):
     assert where == "set" and "Ts" in message
 
 
+def test_zero_release_threshold_is_refused(protection):
+    """v_off = 0 would never release (|v_slip| < 0 is impossible)."""
+    where, message = refusal(protection, "v_off", 0.0)
+    assert where in ("set", "enter") and "v_off" in message
+
+
+def test_saved_state_replays_the_protection_exactly(protection):
+    """FMU state saved during the detection delay (the count of samples above v_on
+    included) and restored: the same steps give the same outputs (what the implicit
+    master's rollback relies on)."""
+    p = DEFAULTS
+    slip, *_ = slip_event(p)
+    inst = FmuInstance(protection)
+    try:
+        inst.initialize(**p)
+
+        def steps(k0, n):
+            rows = []
+            for k in range(k0, k0 + n):
+                t = k * p["Ts"]
+                inst.set(w_wheel=(V + slip(t)) / R, v=V, M_ref_in=torque_demand(t))
+                inst.slave.doStep(t, p["Ts"])
+                rows.append(inst.get(*OUTPUTS))
+            return np.array(rows)
+
+        steps(0, 100)                                # detection at 0.122 s
+        state = inst.slave.getFMUstate()
+        first = steps(100, 500)
+        inst.slave.setFMUstate(state)
+        second = steps(100, 500)
+        inst.slave.freeFMUstate(state)
+    finally:
+        inst.close()
+    assert np.ptp(first[:, OUTPUTS.index("factor")]) > 0.4    # reduction and recovery inside
+    assert np.array_equal(first, second)
+
+
 @pytest.mark.parametrize("algorithm", ["gauss_seidel", "implicit"])
 def test_runs_in_a_topology_with_inputs_from_the_master(protection, algorithm):
     """The same protection as an instance of a co-simulation topology, its inputs

@@ -76,7 +76,7 @@ class StickSlipProtection(Component):
                    description="Sample period of the protection")
     v_on = Parameter(1.5 / 3.6, unit="m/s", min=0.01, max=10.0, display_unit="km/h",
                      description="Detection threshold of |v_slip| (must exceed v_off)")
-    v_off = Parameter(0.75 / 3.6, unit="m/s", min=0.0, max=10.0, display_unit="km/h",
+    v_off = Parameter(0.75 / 3.6, unit="m/s", positive=True, max=10.0, display_unit="km/h",
                       description="Release threshold of |v_slip| (below v_on: hysteresis)")
     t_delay = Parameter(0.03, unit="s", min=0.0, max=1.0,
                         description="Time |v_slip| > v_on must hold before the protection acts")
