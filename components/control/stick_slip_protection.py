@@ -59,16 +59,18 @@ class StickSlipProtection(Component):
     "Dynamics of the Drives Used in Modern Railway Vehicles" (CTU Prague, no
     year in the text), which ends the wheelset oscillation after an adhesion
     loss by decreasing the torque; the paper gives no numbers for it. The
-    defaults are engineering estimates within the ranges of published
-    re-adhesion controls (Zhao and Liang, "Re-adhesion control for a railway
-    single wheelset test rig based on the behaviour of the traction motor",
-    Vehicle System Dynamics 51(8), 2013; Spiryagin, Lee and Yoo, "Control
-    system for maximum use of adhesive forces of a railway vehicle in a
-    tractive mode", Mechanical Systems and Signal Processing 22(3), 2008):
-    detection at a slip velocity of 1-2 km/h (v_on 1.5 km/h, release at
-    v_off 0.75 km/h), a detection delay of 20-50 ms (30 ms), a torque cut-back
-    of 30-60 % (50 %) within 20-100 ms (50 ms), a restoration ramp of 0.5-2 s
-    (1 s). The wheel radius is the Taurus wheel's, 1150 mm new (0.575 m).
+    defaults are engineering estimates, typical ranges of anti-slip protection
+    informed by published re-adhesion controls (Y. Zhao and B. Liang,
+    "Re-adhesion control for a railway single wheelset test rig based on the
+    behaviour of the traction motor", Vehicle System Dynamics 51(8) 1173-1185,
+    2013; M. Spiryagin, K. S. Lee and H. H. Yoo, "Control system for maximum
+    use of adhesive forces of a railway vehicle in a tractive mode",
+    Mechanical Systems and Signal Processing 22(3) 709-720, 2008), not values
+    taken from one of them: detection at a slip velocity of 1-2 km/h (v_on
+    1.5 km/h, release at v_off 0.75 km/h), a detection delay of 20-50 ms
+    (30 ms), a torque cut-back of 30-60 % (50 %) within 20-100 ms (50 ms), a
+    restoration ramp of 0.5-2 s (1 s). The wheel radius is the Taurus wheel's,
+    1150 mm new (0.575 m).
     """
 
     r = Parameter(0.575, unit="m", min=0.2, max=1.0, description="Wheel (rolling) radius")
