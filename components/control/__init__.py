@@ -1,0 +1,1 @@
+"""Traction control components: anti-slip protection and oscillation detection."""
