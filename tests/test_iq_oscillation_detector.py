@@ -231,3 +231,23 @@ def test_bad_parameters_are_refused_with_their_names(detector, name, value):
     assert name in text, text
     if name == "f0":
         assert "T_s" in text and "Nyquist" in text, text
+
+
+def test_every_bounded_parameter_is_refused_beyond_its_bounds(detector):
+    """Each declared min and max of the FMU's parameters, exceeded by one
+    unit beyond it, is refused with a message naming the parameter."""
+    from fmpy import read_model_description
+    md = read_model_description(str(detector))
+    checked = []
+    for var in md.modelVariables:
+        if var.causality != "parameter" or var.type != "Real":
+            continue
+        for bound, sign in ((var.min, -1.0), (var.max, 1.0)):
+            if bound is None:
+                continue
+            value = float(bound) + sign * (1.0 + abs(float(bound)))
+            where, text = refusal(detector, var.name, value)
+            assert where is not None and var.name in text, (var.name, value, text)
+            checked.append(var.name)
+    assert {"T_s", "f0", "Q", "tau_env", "i_threshold", "hysteresis", "t_hold", "reduction",
+            "t_ramp_down", "t_recover"} <= set(checked)
