@@ -172,6 +172,24 @@ def test_does_not_fire_off_frequency_below_threshold_or_without_ripple(detector,
     assert np.allclose(ys["M_ref"], [m_in(s) for s in ts], rtol=1e-15)
 
 
+def test_nothing_fires_before_t_enable(detector):
+    """Armed at 0.12 s, after a ripple that started at 0.05 s has built up:
+    the first detection is lfilter's first sample above the threshold at or
+    after t_enable (the filter and envelope ran from the start)."""
+    t_enable = 0.12
+    fn = ripple(2 * THR, F0)
+    t, y = run(detector, fn, 0.2, t_enable=t_enable)
+    ts, ys = samples_of_run(t, y)
+    _, env = expected_envelope(fn(ts))
+    assert np.allclose(ys["envelope"], env, rtol=1e-9, atol=1e-9)
+    assert env[ts < t_enable].max() > THR                 # it would have fired before
+    armed = ts >= t_enable - TS / 2
+    t_expected = ts[armed][np.argmax(env[armed] > THR)]
+    assert y["t_detect"][-1] == pytest.approx(t_expected, abs=1e-9)
+    assert t_expected == pytest.approx(t_enable, abs=1e-9)
+    assert np.all(ys["detected"][~armed] == 0.0) and np.all(ys["M_ref"][~armed] == M_IN)
+
+
 # ------------------------------------------------------------------ improved control
 def test_torque_reduction_follows_the_ramps(detector):
     """Ripple at f0 from 0.05 to 0.2 s: after the detection at t_d,
@@ -250,4 +268,39 @@ def test_every_bounded_parameter_is_refused_beyond_its_bounds(detector):
             assert where is not None and var.name in text, (var.name, value, text)
             checked.append(var.name)
     assert {"T_s", "f0", "Q", "tau_env", "i_threshold", "hysteresis", "t_hold", "reduction",
-            "t_ramp_down", "t_recover"} <= set(checked)
+            "t_ramp_down", "t_recover", "t_enable"} <= set(checked)
+
+
+# ------------------------------------------------------------------ in a topology
+def test_switching_drive_ripple_does_not_fire_in_closed_loop(detector):
+    """Co-simulated with the switching AsyncMotorDrive at 154 rad/s (f1 about
+    49.6 Hz, where the carrier sideband 800 Hz - 15 f1 of i_1q lies at f0):
+    i_1q -> detector, detector M_ref -> drive, the demand ramped to 8 kN.m
+    after the magnetisation (armed at 0.3 s). With Jacobi the detector samples
+    the drive's i_1q at the communication points: its envelope is lfilter's
+    on the recorded i_1q, it stays below the threshold, and the drive's
+    torque follows the unreduced demand."""
+    from tracdyn.master import Topology
+
+    drive_fmu = ensure_fmus(["AsyncMotorDrive"], out_dir=detector.parent)["AsyncMotorDrive"]
+    h = TS / 5
+    top = Topology(step_size=h, algorithm="jacobi")
+    drive = top.add("drive", drive_fmu, J=1e6, **{"machine.w": 154.0})
+    det = top.add("det", detector, t_enable=0.3)
+    top.connect(det.M_ref, drive.M_ref)
+    top.connect(drive.i_1q, det.i_1q)
+    top.set_value(det.M_ref_in, lambda t: 8000.0 * min(1.0, max(0.0, (t - 0.3) / 0.1)))
+    top.free(drive.flange)
+    df = top.simulate(0.7, ["drive.i_1q", "drive.M", "drive.M_ref", "det.envelope",
+                            "det.detected", "det.t_detect"])
+    assert df.attrs["status"] == "completed", df.attrs
+    i_1q = df["drive.i_1q"].to_numpy()[:-1:5]              # at the sample instants
+    _, env = expected_envelope(i_1q)
+    got = df["det.envelope"].to_numpy()[5::5]
+    assert np.allclose(got, env[:len(got)], rtol=1e-9, atol=1e-9)
+    armed = df.index.to_numpy()[5::5] > 0.3
+    assert 0.2 * THR < got[armed].max() < THR              # the sideband is seen, below the threshold
+    assert df["det.detected"].max() == 0.0 and df["det.t_detect"].iloc[-1] == -1.0
+    steady = df.index.to_numpy() > 0.5
+    assert np.all(df["drive.M_ref"].to_numpy()[steady] == 8000.0)
+    assert df["drive.M"].to_numpy()[steady].mean() == pytest.approx(8000.0, rel=0.02)

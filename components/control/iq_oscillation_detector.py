@@ -57,7 +57,11 @@ class IqOscillationDetector(Component):
        -1 before the first detection); it returns to 0 at the first sample at
        which e has stayed below i_release = (1 - hysteresis) i_threshold for
        ``t_hold`` (samples counted from the first one below). The default
-       hysteresis (25 %) is more than twice the envelope's ripple.
+       hysteresis (25 %) is more than twice the envelope's ripple. Before
+       ``t_enable`` the filter and the envelope run but nothing fires: a
+       drive magnetising at speed swings i_1q by hundreds of A (our switching
+       AsyncMotorDrive at 154 rad/s: to -355 A within 0.1 s of the start), so
+       arm the detector after the magnetisation.
     4. **Improved control**: a torque factor k (1 at the start),
 
            k[n] = max(reduction, k[n-1] - (1 - reduction) T_s/t_ramp_down)   detected at n-1
@@ -86,6 +90,13 @@ class IqOscillationDetector(Component):
     torque demand (a ramp of slope S gives y = S/(Q w0), 1.4 A for 1000 A/s).
     The input is sampled without an anti-aliasing filter: components of
     i_1q near m/T_s +- f0 (3943 and 4057 Hz at the defaults) alias onto f0.
+    The PWM's own lines in i_1q pass where they fall near f0: with the
+    800 Hz carrier the sideband 800 Hz - 15 f1 lies at 57 Hz at f1 = 49.5 Hz.
+    Co-simulated with our switching AsyncMotorDrive at 8 kN.m (2 pole pairs,
+    rotor held at 10-160 rad/s) the envelope stays at 0.5-6 A, except near
+    154 rad/s (f1 = 49.6 Hz): 22 A steady, 26 A during a 0.1 s torque ramp,
+    that is 55-66 % of the default threshold (with 3 pole pairs the same f1
+    is at 104 rad/s).
 
     **Defaults.** f0 = 57 Hz: the wheelset torsional mode (the two wheels
     against each other over the axle, mode 3) of our identified
@@ -131,6 +142,9 @@ class IqOscillationDetector(Component):
                             description="Duration of the ramp from 1 to reduction")
     t_recover = Parameter(1.0, unit="s", positive=True, max=100.0,
                           description="Duration of the recovery ramp from reduction to 1")
+    t_enable = Parameter(0.0, unit="s", min=0.0,
+                         description="Time from which the detection is armed (the filter and "
+                                     "envelope run from the start)")
     improved_control = Parameter(True, type=bool,
                                  description="Reduce the torque on detection (false: detect "
                                              "only)")
@@ -192,10 +206,11 @@ class IqOscillationDetector(Component):
         below = e < self.i_release
         n_below = sympy.Piecewise((self.n_below + 1, below), (0, True))
         held = (n_below - 1) * self.T_s >= self.t_hold - 1e-6 * self.T_s
-        flag = sympy.Piecewise((1, e > self.i_threshold),
+        idle = time < self.t_enable - 1e-6 * self.T_s          # not armed yet
+        flag = sympy.Piecewise((0, idle), (1, e > self.i_threshold),
                                (sympy.Piecewise((0, held), (self.flag, True)), below),
                                (self.flag, True))
-        t_first = sympy.Piecewise((self.t_first, self.t_first >= 0),
+        t_first = sympy.Piecewise((self.t_first, self.t_first >= 0), (self.t_first, idle),
                                   (time, e > self.i_threshold), (self.t_first, True))
         step = 1 - self.reduction
         k = sympy.Piecewise(
