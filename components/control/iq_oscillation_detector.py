@@ -92,11 +92,12 @@ class IqOscillationDetector(Component):
     i_1q near m/T_s +- f0 (3943 and 4057 Hz at the defaults) alias onto f0.
     The PWM's own lines in i_1q pass where they fall near f0: with the
     800 Hz carrier the sideband 800 Hz - 15 f1 lies at 57 Hz at f1 = 49.5 Hz.
-    Co-simulated with our switching AsyncMotorDrive at 8 kN.m (2 pole pairs,
-    rotor held at 10-160 rad/s) the envelope stays at 0.5-6 A, except near
-    154 rad/s (f1 = 49.6 Hz): 22 A steady, 26 A during a 0.1 s torque ramp,
-    that is 55-66 % of the default threshold (with 3 pole pairs the same f1
-    is at 104 rad/s).
+    Fed with the i_1q of our switching AsyncMotorDrive at 8 kN.m (2 pole
+    pairs, rotor held at 10-160 rad/s in steps of 6 rad/s) the envelope stays
+    at 0.5-6 A up to 142 rad/s and reaches 10 A at 148, 22 A at 154
+    (f1 = 49.6 Hz) and 8 A at 160 rad/s; in closed loop at 154 rad/s, 26 A
+    during a 0.1 s torque ramp: at most 66 % of the default threshold (with
+    3 pole pairs the same f1 is at 104 rad/s).
 
     **Defaults.** f0 = 57 Hz: the wheelset torsional mode (the two wheels
     against each other over the axle, mode 3) of our identified
