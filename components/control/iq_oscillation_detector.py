@@ -104,13 +104,14 @@ class IqOscillationDetector(Component):
     fully-suspended drive, ``tracdyn.drives.fully_suspended_drive()``, which
     reproduces Dybala, "Kalker's coefficient c11 and its influence on the
     damping and the retuning of a mechanical drive torsion system of a railway
-    vehicle" (2022), Table 1 (Fridrichovsky gives no frequency; Taurus-class
-    wheelsets have theirs at about 60-80 Hz: set ``f0``). Q = 2 passes
+    vehicle" (2022), Table 1 (Fridrichovsky gives no frequency; for another
+    wheelset set ``f0`` to its torsional mode). Q = 2 passes
     44-73 Hz within 3 dB, so a shift of the mode under the contact's damping
-    does not blind it. T_s = 0.25 ms (4 kHz), a traction-control task rate;
-    f0 must lie below 1/(2 T_s). i_threshold = 40 A: about 5 % of the
-    torque-producing current at the Taurus motor's rated torque (10 kN.m is
-    i_1q of about 0.74 kA with a rotor flux of 4.6 Wb and 2 pole pairs), an
+    does not blind it. T_s = 0.25 ms (4 kHz): 70 samples per period of f0,
+    which must lie below 1/(2 T_s). i_threshold = 40 A: about 5 % of the
+    torque-producing current at the rated torque of our Taurus-like motor
+    (``components/electrical/machine_data.py``: 10 kN.m is i_1q of about
+    0.74 kA with a rotor flux of 4.6 Wb and 2 pole pairs), an
     estimate to be tuned on the adhesion-loss runs. reduction 0.5 within
     t_ramp_down = 50 ms and restoration in t_recover = 1 s: the cut-back
     (30-60 % within 20-100 ms) and restoration ramp (0.5-2 s) of common
