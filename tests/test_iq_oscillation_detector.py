@@ -172,6 +172,24 @@ def test_does_not_fire_off_frequency_below_threshold_or_without_ripple(detector,
     assert np.allclose(ys["M_ref"], [m_in(s) for s in ts], rtol=1e-15)
 
 
+def test_hysteresis_keeps_the_detection_on_a_ripple_at_the_threshold(detector):
+    """A ripple of 1.02 x threshold: the envelope's own ripple at 2 f0 (about
+    +-9 %) crosses the threshold every period. With the default hysteresis
+    (release at 0.75 x threshold) the detection stays on; with none and no
+    hold it follows every crossing, sample by sample as lfilter's envelope."""
+    fn = ripple(1.02 * THR, F0)
+    _, y = run(detector, fn, 0.3)
+    t, bare = run(detector, fn, 0.3, hysteresis=0.0, t_hold=0.0)
+    ts, ys = samples_of_run(t, bare)
+    _, env = expected_envelope(fn(ts))
+    k_d = int(np.argmax(env > THR))
+    assert np.all(y["detected"][k_d + 1:] == 1.0)
+    expected = np.where(env > THR, 1.0, np.where(env < THR, 0.0, np.nan))
+    assert np.array_equal(ys["detected"][k_d:], expected[k_d:])
+    toggles = np.count_nonzero(np.diff(ys["detected"]))
+    assert toggles > 20, toggles          # an on-off pair per cycle of the 2 f0 ripple (49 here)
+
+
 def test_nothing_fires_before_t_enable(detector):
     """Armed at 0.12 s, after a ripple that started at 0.05 s has built up:
     the first detection is lfilter's first sample above the threshold at or
