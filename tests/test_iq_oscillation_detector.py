@@ -187,7 +187,7 @@ def test_hysteresis_keeps_the_detection_on_a_ripple_at_the_threshold(detector):
     expected = np.where(env > THR, 1.0, np.where(env < THR, 0.0, np.nan))
     assert np.array_equal(ys["detected"][k_d:], expected[k_d:])
     toggles = np.count_nonzero(np.diff(ys["detected"]))
-    assert toggles > 20, toggles          # an on-off pair per cycle of the 2 f0 ripple (49 here)
+    assert toggles > 20, toggles          # an on-off pair per cycle of the 2 f0 ripple
 
 
 def test_nothing_fires_before_t_enable(detector):
