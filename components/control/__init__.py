@@ -1,2 +1,2 @@
-"""Traction control: sampled (digital) controllers that act on the torque
-reference of a drive, such as the stick-slip (anti-slip) protection."""
+"""Traction control components: anti-slip (stick-slip) protection and i_1q oscillation detection,
+sampled digital controllers acting on the torque reference."""
