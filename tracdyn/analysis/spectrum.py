@@ -184,6 +184,8 @@ def spectral_lines(t, y, min_relative: float = 0.01, window="hann", reference=No
         raise ValueError(f"min_relative must be >= 0, got {min_relative!r}")
     spec = amplitude_spectrum(t, y, window=window, remove_mean=True, uniform_rtol=uniform_rtol)
     mean_abs = abs(spec.mean)
+    if mean_abs <= 1e-9 * float(np.max(np.abs(y))):      # zero up to rounding
+        mean_abs = 0.0
     if reference is None:
         if mean_abs == 0:
             raise ValueError("y has zero mean: give a reference amplitude (reference=...) for "
