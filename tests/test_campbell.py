@@ -71,7 +71,7 @@ def test_speed_dependent_mode():
 
 
 def test_fully_suspended_drive_mode_5_meets_f_pwm_minus_3_f1_near_76_hz():
-    """Seed paper's resonance area III: mode 5 (about 572 Hz) of the identified
+    """Dybala 2021's resonance area III: mode 5 (about 572 Hz) of the identified
     drive against f_PWM - 3 f1 with f1 = p w / (2 pi (1 - s)), p = 3, s = 3 %."""
     f_pwm, p, slip, r_wheel, ratio = 800.0, 3, 0.03, 0.625, 3.9
     freqs, _ = fully_suspended_drive().natural_frequencies()

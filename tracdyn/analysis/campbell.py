@@ -8,8 +8,11 @@ speed grid; ``CampbellResult.crossings()`` finds every speed at which an
 excitation line meets a mode, by sign change on the grid refined by
 ``scipy.optimize.brentq`` on the functions themselves, so a crossing is as
 exact as the functions are, not as the grid. ``plot_campbell`` draws the
-diagram (as Fig. 18 of Dybala et al. on the pinion resonance of a fully
-suspended locomotive drive, CTU Prague).
+diagram (as Fig. 18 of V. Dybala, "The electromagnetically excited
+resonance of the pinion in fully-suspended drive of a locomotive and its
+sensitivity on the torsion stiffness of the rotor shaft", CTU Prague, 2021,
+whose resonance area III is mode 5, 572 Hz, met by f_PWM - 3 f1 with
+f_PWM = 800 Hz and f1 = 76 Hz at a rotor speed of 154 rad/s).
 
 Helpers for traction drives: ``f1_of_rotor_speed(pole_pairs, slip)`` (the
 stator frequency f1 = p w / (2 pi (1 - s)) [Hz]), ``train_speed_kmh(

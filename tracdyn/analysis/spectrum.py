@@ -7,10 +7,11 @@ harmonic families of the air-gap torque of a PWM-fed induction machine.
 * ``spectral_lines(t, y)``: the peaks of that spectrum above a threshold,
   each with its frequency interpolated between the bins, its amplitude
   corrected for the scalloping loss of the window, and its amplitude in % of
-  the mean of ``y`` -- the form of Dybala's table of the torque harmonics
-  ("magnitude in % of the mean torque"; J. Dybala et al., the pinion
-  resonance of a fully suspended locomotive drive excited by the harmonics of
-  the asynchronous motor's torque, CTU Prague).
+  the mean of ``y`` -- the form of the table of torque harmonics (Table 3,
+  "magnitude in % of the mean torque") in V. Dybala, "The electromagnetically
+  excited resonance of the pinion in fully-suspended drive of a locomotive
+  and its sensitivity on the torsion stiffness of the rotor shaft", CTU
+  Prague (2021).
 * ``torque_harmonic_families(f_pwm, f1, m_max, k_max)``: the frequencies
   at which a carrier-based PWM inverter puts torque harmonics,
   m f_PWM + 3k f1 with m + k even (derivation in its docstring), and the
