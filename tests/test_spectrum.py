@@ -185,6 +185,12 @@ def test_families_at_800_hz_and_76_hz():
         assert all(abs(F["freq_hz"] - (m * 800 + 3 * k * 76)) > 1.0 for F in fam)
     assert all((F["m"] + F["k"]) % 2 == 0 for F in fam)
     assert [F["family"] for F in fam if F["m"] == 0] == ["6 f1"]
+    low = torque_harmonic_families(800.0, 76.0, m_max=0, k_max=1, low_order=3)
+    assert [(F["family"], F["freq_hz"], F["m"], F["k"]) for F in low] == \
+        [("6 f1", 456.0, 0, 2), ("12 f1", 912.0, 0, 4), ("18 f1", 1368.0, 0, 6)]
+    assert [F["family"] for F in torque_harmonic_families(800.0, 76.0, 1, 1)] == \
+        ["6 f1", "f_PWM - 3 f1", "f_PWM + 3 f1"]
+    assert all(F["m"] > 0 for F in torque_harmonic_families(800.0, 76.0, 2, 3, low_order=False))
     assert len(torque_harmonic_families(800, 76, 3, 3, f_max=1000)) == \
         sum(F["freq_hz"] <= 1000 for F in fam)
 
@@ -196,6 +202,8 @@ def test_family_arguments_refused():
         torque_harmonic_families(800.0, -1.0)
     with pytest.raises(ValueError, match="k_max"):
         torque_harmonic_families(800.0, 50.0, k_max=1.5)
+    with pytest.raises(ValueError, match="low_order"):
+        torque_harmonic_families(800.0, 50.0, low_order=-2)
 
 
 # ------------------------------------------------------------ classification

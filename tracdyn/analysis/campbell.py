@@ -66,7 +66,7 @@ def train_speed_kmh(wheel_radius: float, gear_ratio: float) -> Callable:
 
 
 def harmonic_excitations(f_pwm: float, f1_of_speed: Callable, m_max: int = 3, k_max: int = 3,
-                         low_order: bool = True) -> dict[str, Callable]:
+                         low_order: bool | int = True) -> dict[str, Callable]:
     """The torque harmonic families |m f_PWM + 3k f1(w)| with m + k even
     (``tracdyn.analysis.spectrum.torque_harmonic_families``, which explains
     the rule) as excitation lines {label: w [rad/s] -> frequency [Hz]} for

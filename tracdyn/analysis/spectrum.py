@@ -253,31 +253,44 @@ def family_label(m: int, k: int) -> str:
     return f"{head} {'+' if k > 0 else '-'} {_coefficient(3 * abs(k), 'f1')}"
 
 
-def family_indices(m_max: int, k_max: int, low_order: bool = True) -> list[tuple[int, int]]:
+def _n_low(low_order, k_max: int) -> int:
+    if low_order is True:
+        return max(1, k_max // 2)
+    if low_order is False or low_order is None:
+        return 0
+    if int(low_order) != low_order or low_order < 0:
+        raise ValueError(f"low_order must be True, False or an integer >= 0, got {low_order!r}")
+    return int(low_order)
+
+
+def family_indices(m_max: int, k_max: int, low_order: bool | int = True) -> list[tuple[int, int]]:
     """The (m, k) of the torque families m f_PWM + 3k f1 with m + k even:
-    m = 1 .. m_max, k = -k_max .. k_max, and (``low_order``) m = 0 with
-    k = 2, 4, .. <= k_max (the lines 6 f1, 12 f1, ...)."""
+    m = 1 .. m_max, k = -k_max .. k_max, and the low-order lines m = 0,
+    k = 2 j (6 f1, 12 f1, ..) for j = 1 .. n_low: ``low_order`` True gives
+    n_low = max(1, k_max // 2) (up to 3 k_max f1, at least 6 f1), an integer
+    gives n_low itself, False none."""
     for name, v in (("m_max", m_max), ("k_max", k_max)):
         if int(v) != v or v < 0:
             raise ValueError(f"{name} must be an integer >= 0, got {v!r}")
     m_max, k_max = int(m_max), int(k_max)
-    out = []
-    if low_order:
-        out += [(0, k) for k in range(2, k_max + 1, 2)]
+    out = [(0, 2 * j) for j in range(1, _n_low(low_order, k_max) + 1)]
     for m in range(1, m_max + 1):
         out += [(m, k) for k in range(-k_max, k_max + 1) if (m + k) % 2 == 0]
     return out
 
 
 def torque_harmonic_families(f_pwm: float, f1: float, m_max: int = 3, k_max: int = 3,
-                             low_order: bool = True, f_max: float | None = None) -> list[dict]:
+                             low_order: bool | int = True,
+                             f_max: float | None = None) -> list[dict]:
     """Frequencies [Hz] of the torque harmonics of an induction machine fed by
     a carrier-based (asynchronous, sine-triangle or space-vector) PWM inverter.
 
     f_pwm : carrier (switching) frequency f_PWM [Hz]; f1 : fundamental
     (stator) frequency [Hz]; m_max : the highest carrier multiple m;
-    k_max : the highest |k| in m f_PWM + 3k f1; low_order : include the
-    lines 6 f1, 12 f1, .. <= 3 k_max f1 (m = 0); f_max : drop lines above.
+    k_max : the highest |k| in m f_PWM + 3k f1; low_order : the lines
+    6 f1, 12 f1, .. (m = 0): True for 6 j f1 up to 3 k_max f1 (at least
+    6 f1), an integer n for 6 f1 .. 6 n f1, False for none; f_max : drop
+    lines above [Hz].
 
     Why m f_PWM + 3k f1 with m + k even: the phase voltages of carrier PWM
     (Holmes and Lipo, Pulse Width Modulation for Power Converters, 2003,
