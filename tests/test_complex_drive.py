@@ -114,7 +114,7 @@ def test_short_run_torque_follows_the_demand_and_the_train_accelerates(fmu_dir, 
     mode within 0.6 %). The air-gap torque holds the demand within 0.2 %; the
     train accelerates as the rigid-body balance of the drive predicts,
     a = (i M / r - R(v)) / (m_eff + J_drive / r^2) with J_drive the chain's
-    inertias referred to the wheel, within 0.5 %; the train's acceleration is
+    inertias referred to the wheel, within 0.1 %; the train's acceleration is
     (sum of the two contact forces - resistance) / m_eff to 1e-6."""
     drive, df = short_run(fmu_dir, M_ref=demand, v0_kmh=v_kmh)
     late = df.index.values > 0.05
@@ -130,10 +130,10 @@ def test_short_run_torque_follows_the_demand_and_the_train_accelerates(fmu_dir, 
     a_pred = (RATIO * np.mean(M) / R_WHEEL - resistance(np.mean(v))) / \
         (m_eff + J_drive / R_WHEEL ** 2)
     a = df["train.a"].values[late]
-    assert np.mean(a) == pytest.approx(a_pred, rel=5e-3)
+    assert np.mean(a) == pytest.approx(a_pred, rel=1e-3)
     # the speed grows at that rate (the train FMU integrates what it reports)
     t = df.index.values[late]
-    assert np.polyfit(t, v, 1)[0] == pytest.approx(a_pred, rel=5e-3)
+    assert np.polyfit(t, v, 1)[0] == pytest.approx(a_pred, rel=1e-3)
 
     forces = df["contact_a.F"].values + df["contact_b.F"].values
     assert np.allclose(df["train.F_traction"].values, forces, rtol=1e-9)
@@ -144,6 +144,44 @@ def test_short_run_torque_follows_the_demand_and_the_train_accelerates(fmu_dir, 
     # traction: the wheel turns faster than it rolls
     assert np.all(df["contact_a.creep"].values[late] > 0)
     assert np.all(df["wheel_a.rail.w"].values * R_WHEEL > df["train.v"].values)
+
+
+def test_the_switching_inverter_gives_the_same_mean_torque_with_its_pwm_ripple(fmu_dir):
+    """Switching mode (800 Hz carrier): the mean air-gap torque over 0.1 s (80
+    carrier periods) within 1 % of the demand, the torque ripple there, and the
+    train acceleration within 1 % of the averaged run's."""
+    demand = 9000.0
+    drives = {mode: complex_drive(fmu_dir, inverter=mode, M_ref=demand, v0_kmh=50.0)
+              for mode in ("switching", "averaged")}
+    runs = {mode: d.simulate(0.1, ["motor.M", "train.a"], progress=False)
+            for mode, d in drives.items()}
+    sw, av = runs["switching"], runs["averaged"]
+    assert sw.attrs["status"] == "completed", sw.attrs["message"]
+    assert np.mean(sw["motor.M"]) == pytest.approx(demand, rel=0.01)
+    assert np.std(sw["motor.M"]) > 0.05 * demand > 100 * np.std(av["motor.M"])
+    assert np.mean(sw["train.a"]) == pytest.approx(np.mean(av["train.a"]), rel=0.01)
+
+
+def test_a_sudden_loss_of_adhesion_passes_the_peak_of_the_popovici_curve(fmu_dir):
+    """adhesion_loss(0.01 s, to 0.3, 2 ms ramp) at 50 km/h with the corner
+    torque: before it mu = F/Q is steady; after it mu never exceeds the reduced
+    peak 0.3 mu_max = 0.3 * 0.435, reaches it, and the creep runs past the
+    peak's creep exp(b) % = exp(1.15) % (Popovici's law): the wheelset slips."""
+    drive = complex_drive(fmu_dir, v0_kmh=50.0, adhesion=adhesion_loss(0.01, 0.3, ramp=2e-3))
+    df = drive.simulate(0.04, ["contact_a.mu", "contact_b.mu", "contact_a.creep",
+                               "contact_b.creep"], progress=False)
+    assert df.attrs["status"] == "completed", df.attrs["message"]
+    t = df.index.values
+    peak_mu, peak_creep = 0.3 * 0.435, math.exp(1.15) / 100
+    before, after = t < 0.01, t > 0.012
+    for k in "ab":
+        mu, creep = df[f"contact_{k}.mu"].values, df[f"contact_{k}.creep"].values
+        assert np.ptp(mu[before]) < 1e-3 * np.mean(mu[before])
+        assert np.mean(mu[before]) > 1.5 * peak_mu               # more than the wet rail holds
+        assert np.max(mu[after]) <= peak_mu * (1 + 1e-6)
+        assert np.max(mu[after]) == pytest.approx(peak_mu, rel=1e-3)
+        assert np.max(creep[after]) > 2 * peak_creep
+        assert mu[-1] < 0.95 * peak_mu                           # on the falling branch
 
 
 def test_the_current_limit_caps_the_torque_at_the_corner_torque(fmu_dir):
@@ -172,21 +210,27 @@ def test_the_machine_runs_at_76_hz_at_the_papers_resonance_point(fmu_dir):
     f1 = np.mean(df["motor.f1"].values[late])
     w = np.mean(df["motor.w"].values[late])
     assert w == pytest.approx(154.0, rel=0.01)              # the creep adds 0.6 %
-    assert f1 == pytest.approx(76.0, abs=0.5)
-    slip = 1 - 3 * w / (2 * math.pi * f1)
-    assert 0.02 < slip < 0.04
+    f_slip = f1 - 3 * w / (2 * math.pi)                     # at the corner torque
+    assert f_slip == pytest.approx(76.0 - 3 * 154.0 / (2 * math.pi), rel=0.02)
+    f1_at_154 = f1 - 3 * (w - 154.0) / (2 * math.pi)
+    assert f1_at_154 == pytest.approx(76.0, abs=0.1)
+    assert 0.025 < f_slip / f1_at_154 < 0.035               # slip about 3 %
     f5 = fully_suspended_drive().natural_frequencies()[0][4]
-    assert 800.0 - 3 * f1 == pytest.approx(f5, rel=0.01)
+    assert 800.0 - 3 * f1_at_154 == pytest.approx(f5, rel=0.005)
 
 
-def test_the_co_simulated_free_chain_has_the_natural_frequencies_of_the_drive(fmu_dir):
+@pytest.mark.parametrize("k_R_factor", [1.0, 1.5])
+def test_the_co_simulated_free_chain_has_the_natural_frequencies_of_the_drive(fmu_dir,
+                                                                             k_R_factor):
     """Contact and train removed (on_rails=False), the machine magnetised at zero
     torque demand: a free response with every elastic mode excited has, mode by
-    mode, the undamped frequencies of fully_suspended_drive() within 1 %."""
-    chain = fully_suspended_drive()
+    mode, the undamped frequencies of fully_suspended_drive(k_R_factor) within 1 %
+    (the rotor inertia is the machine's: a second one would move modes 5 and 7)."""
+    chain = fully_suspended_drive(k_R_factor)
     f_ref, V = chain.natural_frequencies()
     w0 = V[:, 1:] @ np.ones(6)
-    drive = complex_drive(fmu_dir, on_rails=False, M_ref=0.0, step_size=2e-5)
+    drive = complex_drive(fmu_dir, on_rails=False, M_ref=0.0, step_size=2e-5,
+                          k_R_factor=k_R_factor)
     speed_vars = ["motor.machine.w"] + [f"{n}.w" for n in chain.names[1:]]
     for var, w in zip(speed_vars, w0):
         drive.set_value(var, float(w))
@@ -194,4 +238,5 @@ def test_the_co_simulated_free_chain_has_the_natural_frequencies_of_the_drive(fm
     df = drive.simulate(0.4, out, progress=False)
     assert df.attrs["status"] == "completed", df.attrs["message"]
     f = chain.frequencies_from_response(df.index.values, df[out].values)
+    print("co-simulated / eigenvalue frequencies - 1:", f[1:] / f_ref[1:] - 1)
     assert np.all(np.abs(f[1:] / f_ref[1:] - 1) < 0.01), (f, f_ref)

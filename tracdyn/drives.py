@@ -182,7 +182,8 @@ def fully_suspended_model(fixed=tuple(FIXED)) -> ChainModel:
 # The complex drive: AsyncMotorDrive + the 7-mass chain + wheel-rail contacts + train, as FMUs
 # ================================================================================================
 
-# Taurus-like locomotive (Siemens ES64U2 data sheets as summarised in docs/readings.md)
+# Taurus-like locomotive (Siemens ES64U2 "Taurus" data sheets: 6.4 MW, Bo'Bo', 230 km/h,
+# 1150 mm wheels; the 274 kN starting tractive effort as Fridrichovsky gives it)
 TAURUS_POWER = 6.4e6            # W, continuous power of the locomotive
 TAURUS_START_EFFORT = 274.0e3   # N, starting tractive effort (Fridrichovsky's figure)
 TAURUS_MOTORS = 4               # Bo'Bo': one motor per wheelset
@@ -372,8 +373,8 @@ def complex_drive(fmu_dir="fmus", *, inverter="averaged", law="popovici", polach
     p         3           --      Dybala 2021: f1 = 76 Hz at rotor 154 rad/s, gear 3.9
     w_base    158.4       rad/s   corner of the Taurus traction characteristic:
                                   v = P / F = 6.4 MW / 274 kN = 23.4 m/s = 84 km/h
-                                  (Siemens ES64U2 data sheets as summarised in
-                                  docs/readings.md; 274 kN: Fridrichovsky), i.e.
+                                  (Siemens ES64U2 "Taurus" data sheets: 6.4 MW,
+                                  1150 mm wheels; 274 kN: Fridrichovsky), i.e.
                                   rotor 23.4 / 0.575 * 3.9 rad/s
     M_corner  10.1        kN.m    6.4 MW / 4 motors / 158.4 rad/s (= 274 kN * 0.575 m
                                   / 4 / 3.9: the starting effort per motor)
