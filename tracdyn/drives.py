@@ -336,6 +336,9 @@ def complex_drive(fmu_dir="fmus", *, inverter="averaged", law="popovici", polach
     ``train`` (TrainMass): 16 FMUs. The chain is ``fully_suspended_drive(k_R_factor,
     **chain)``. With ``on_rails=False`` the contacts and the train are left out
     and the wheels' rail flanges are free (the free chain of the basic model).
+    ``drive.complex`` (``ComplexDriveData``) keeps what was built: the chain, the
+    machine values, gear ratio, wheel radius, effective mass, start speed, speed
+    range, torque demand.
 
     Arguments (a bad value is refused with a TopologyError naming it, before any
     FMU is read):
@@ -360,7 +363,8 @@ def complex_drive(fmu_dir="fmus", *, inverter="averaged", law="popovici", polach
                         False: everything at rest relative to the rolling motion, no flux
     ``step_size``, ``algorithm``: the communication step and algorithm. The default,
                         the implicit algorithm at 25 us, keeps the 2403 Hz mode within
-                        0.6 % ((omega h)^2/24; the README's algorithm table: 1 % at 32 us)
+                        0.6 % ((omega h)^2/24 of its linear interpolation; within 1 % up
+                        to 32 us by benchmarks/chain_step_limits.py)
 
     The machine (``SIX_POLE_MOTOR``; topology-level values of the AsyncMotorDrive
     instance, the FMU's defaults are unchanged). Dybala's resonance of the pinion
@@ -389,10 +393,11 @@ def complex_drive(fmu_dir="fmus", *, inverter="averaged", law="popovici", polach
     R2        66.5        mOhm    raised from 29 mOhm so that the slip frequency at the
                                   corner torque is 2.47 Hz (f1 = 76 Hz at 154 rad/s);
                                   29 mOhm would give 1.08 Hz, f1 = 74.6 Hz there, and
-                                  move the f_PWM - 3 f1 = f5 crossing to 157 rad/s
+                                  move the f_PWM - 3 f1 = f5 (572.8 Hz) crossing from
+                                  rotor 153.4 rad/s to 156.4 rad/s
     I_max     778         A       peak: 1.01 x |(i_d, i_q)| at the corner (i_d = psi_rN
                                   / Lh = 210 A, i_q = M_corner / (3/2 p Lh/L2 psi_rN) =
-                                  741 A): the torque limit is the corner torque + 2 %
+                                  741 A): the torque limit is the corner torque + 1 %
     J         15.1        kg.m2   the chain's J_rotor
     ========  ==========  ======  =====================================================
 
@@ -450,10 +455,11 @@ def complex_drive(fmu_dir="fmus", *, inverter="averaged", law="popovici", polach
             _refuse(f"machine[{name!r}]", value, "it must be > 0")
     if M_ref is None:
         M_ref = SIX_POLE_MOTOR["M_corner"]
-    M_input, M0 = _signal("M_ref", M_ref)
-    adh_a, _ = _signal("adhesion", adhesion, *ADHESION_RANGE)
+    t0 = _finite("start_time", topology_options.get("start_time", 0.0))
+    M_input, M0 = _signal("M_ref", M_ref, start=t0)
+    adh_a, a0 = _signal("adhesion", adhesion, *ADHESION_RANGE, start=t0)
     adh_b = adh_a if adhesion_b is None else _signal("adhesion_b", adhesion_b,
-                                                     *ADHESION_RANGE)[0]
+                                                     *ADHESION_RANGE, start=t0)[0]
     ch = fully_suspended_drive(k_R_factor, **(chain or {}))
     ratio = ch.couplings[MESH_INDEX].ratio
     contact_values = dict(contact or {})
@@ -480,7 +486,6 @@ def complex_drive(fmu_dir="fmus", *, inverter="averaged", law="popovici", polach
         alpha = ratio * M0 / (J_n + (m_eff * r ** 2 if on_rails else 0.0))
         F_each = m_eff * r * alpha / 2 if on_rails else 0.0      # quasi-static, resistance aside
         if on_rails:                                             # the creep of that force
-            a0 = adh_a(topology_options.get("start_time", 0.0)) if callable(adh_a) else adh_a
             s0 = _steady_creep(F_each, v0, a0, law_id, polach_id, contact_values)
             w_wheel = (v0 + s0 * math.hypot(v0, contact_values.get("v_eps", 0.1))) / r
         f = np.zeros(ch.n)
