@@ -51,9 +51,10 @@ def test_the_topology_validates_with_each_contact_law(fmu_dir, law, law_id):
 
 
 def test_the_free_chain_variant_validates_without_contacts_and_train(fmu_dir):
-    drive = complex_drive(fmu_dir, on_rails=False, k_R_factor=1.5)
+    drive = complex_drive(fmu_dir, on_rails=False, k_R_factor=1.5, chain={"J_rotor": 19.9})
     drive.validate()
     assert len(drive.instances) == 13
+    assert drive.values["motor"]["J"] == 19.9          # the machine's rotor follows the chain
     assert drive.values["rotor_shaft"]["c"] == pytest.approx(1.5 * fully_suspended_drive()
                                                              .couplings[0].c)
 
@@ -72,6 +73,7 @@ def test_the_free_chain_variant_validates_without_contacts_and_train(fmu_dir):
     ({"k_R_factor": -0.8}, "k_R_factor"),
     ({"law": "coulomb"}, "law"),
     ({"inverter": "pwm"}, "inverter"),
+    ({"machine": {"J": 20.0}}, "J"),
 ])
 def test_bad_values_are_refused_before_any_fmu_is_read(tmp_path, kwargs, name):
     # the FMU folder does not exist: reading an FMU would fail differently

@@ -448,7 +448,10 @@ def complex_drive(fmu_dir="fmus", *, inverter="averaged", law="popovici", polach
         _refuse("v0_kmh", v0_kmh, "the start speed must be >= 0 km/h")
     if not _finite("step_size", step_size) > 0:
         _refuse("step_size", step_size, "it must be > 0")
-    motor = {k: v for k, v in SIX_POLE_MOTOR.items() if k != "M_corner"}
+    motor = {k: v for k, v in SIX_POLE_MOTOR.items() if k not in ("M_corner", "J")}
+    if "J" in (machine or {}):
+        _refuse("machine['J']", machine["J"], "the rotor inertia is the chain's J_rotor; "
+                "give chain={'J_rotor': ...}")
     motor.update(machine or {})
     for name, value in motor.items():
         if name != "p" and not _finite(f"machine[{name!r}]", value) > 0:
@@ -462,6 +465,7 @@ def complex_drive(fmu_dir="fmus", *, inverter="averaged", law="popovici", polach
                                                      *ADHESION_RANGE, start=t0)[0]
     ch = fully_suspended_drive(k_R_factor, **(chain or {}))
     ratio = ch.couplings[MESH_INDEX].ratio
+    motor["J"] = ch.inertias[0]                    # the machine's rotor is the chain's rotor
     contact_values = dict(contact or {})
     r = _finite("contact['r']", contact_values.get("r", WHEEL_RADIUS))
     if not r > 0:
