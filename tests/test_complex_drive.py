@@ -148,6 +148,31 @@ def test_short_run_torque_follows_the_demand_and_the_train_accelerates(fmu_dir, 
     assert np.all(df["wheel_a.rail.w"].values * R_WHEEL > df["train.v"].values)
 
 
+@pytest.mark.parametrize("law", ["popovici", "polach", "kalker"])
+@pytest.mark.parametrize("v_kmh", [0.0, 50.0])
+def test_the_steady_start_has_no_start_up_transient(fmu_dir, law, v_kmh):
+    """steady_start: the machine magnetised at the demand's currents, the chain
+    twisted by the quasi-static torque, the wheels at the creep of the
+    quasi-static contact force (each law inverted in tracdyn.drives): over 20 ms
+    the air-gap torque, the coupling torque and the contact forces stay within
+    0.1 %, and each
+    contact's initial force is the quasi-static share of the wheel torque,
+    F = m_eff r alpha / 2 with alpha = i M / (J_drive + m_eff r^2)."""
+    drive = complex_drive(fmu_dir, law=law, v0_kmh=v_kmh)
+    df = drive.simulate(0.02, ["motor.M", "coupling.flange_b.tau", "contact_a.F",
+                               "contact_b.F"], progress=False)
+    assert df.attrs["status"] == "completed", df.attrs["message"]
+    for col in df.columns:
+        x = df[col].values
+        assert np.ptp(x) < 1e-3 * abs(x[0]), col
+    chain = fully_suspended_drive()
+    n = np.array([RATIO, RATIO, 1, 1, 1, 1, 1])
+    J_drive = float(np.sum(np.array(chain.inertias) * n ** 2))
+    m_eff = 1.09 * 87.0e3 / 4 + 1.04 * 1600.0e3 / 4
+    alpha = RATIO * SIX_POLE_MOTOR["M_corner"] / (J_drive + m_eff * R_WHEEL ** 2)
+    assert df["contact_a.F"].values[0] == pytest.approx(m_eff * R_WHEEL * alpha / 2, rel=1e-3)
+
+
 def test_the_switching_inverter_gives_the_same_mean_torque_with_its_pwm_ripple(fmu_dir):
     """Switching mode (800 Hz carrier): the mean air-gap torque over 0.1 s (80
     carrier periods) within 1 % of the demand, the torque ripple there, and the
