@@ -68,6 +68,8 @@ def test_the_free_chain_variant_validates_without_contacts_and_train(fmu_dir):
     ({"adhesion": -0.1}, "adhesion"),
     ({"adhesion": [(0.0, 1.0), (0.1, 1.7)]}, "adhesion"),
     ({"adhesion": lambda t: 2.0}, "adhesion"),
+    ({"adhesion": (0.5, 1.0)}, "adhesion"),
+    ({"M_ref": [(0.0, 1e3), (0.1, float("nan"))]}, "M_ref"),
     ({"adhesion_b": -0.5}, "adhesion_b"),
     ({"k_R_factor": 0.0}, "k_R_factor"),
     ({"k_R_factor": -0.8}, "k_R_factor"),

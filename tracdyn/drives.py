@@ -289,7 +289,11 @@ def _signal(name, value, low=None, high=None, start=0.0):
             return x
         return checked, x0
     if isinstance(value, (list, tuple, np.ndarray)):
-        points = [(float(_finite(f"{name} time", t)), check(x, f" at t={t}")) for t, x in value]
+        try:
+            pairs = [(t, x) for t, x in value]
+        except (TypeError, ValueError):
+            _refuse(name, value, "give a number, a function of time or (time, value) pairs")
+        points = [(_finite(f"{name} time", t), check(x, f" at t={t}")) for t, x in pairs]
         if not points:
             _refuse(name, value, "give at least one (time, value) breakpoint")
         times = np.array([p[0] for p in points])
