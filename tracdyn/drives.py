@@ -207,7 +207,7 @@ def _six_pole_motor() -> dict:
     k_t = 1.5 * 3 * Lh / L2 * psi                             # N.m per A of i_q
     i_d, i_q = psi / Lh, M_corner / k_t
     # slip: f1 = 76 Hz at rotor 154 rad/s with the corner torque (Dybala 2021)
-    w_sl = 2 * 3.141592653589793 * 76.0 - 3 * 154.0
+    w_sl = 2 * math.pi * 76.0 - 3 * 154.0
     R2 = w_sl * psi / (Lh / L2 * i_q)
     I_max = 1.01 * (i_d ** 2 + i_q ** 2) ** 0.5
     return {"R1": 0.037, "R2": round(R2, 4), "L1s": L1s, "L2s": L1s, "Lh": Lh, "p": 3,
