@@ -68,6 +68,8 @@ from pathlib import Path
 
 import numpy as np
 
+from components.rail import wheel_rail_contact as wrc      # the contact's data tables
+
 from .analysis.identify import ChainModel, Param
 from .analysis.torsion import Coupling, TorsionChain
 from .master import Topology, TopologyError
@@ -583,7 +585,6 @@ def _steady_creep(F: float, v: float, adhesion: float, law: int, polach_set, val
     (initial state only): the WheelRailContact's laws and defaults evaluated
     here, the creep found on the rising branch by bisection; above the peak
     force, the peak's creep."""
-    from components.rail import wheel_rail_contact as wrc      # its data tables
 
     def par(name, default):
         return float(values.get(name, default))
