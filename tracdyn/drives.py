@@ -320,7 +320,7 @@ def complex_drive(fmu_dir="fmus", *, inverter="averaged", law="popovici", polach
                   M_ref=None, adhesion=1.0, adhesion_b=None, v0_kmh=None, speed_range_kmh=None,
                   k_R_factor: float = 1.0, chain=None, machine=None, contact=None, train=None,
                   on_rails: bool = True, steady_start: bool = True, step_size: float = 2.5e-5,
-                  algorithm: str = "implicit", **topology_options) -> Topology:
+                  algorithm: str = "implicit", start_creep=None, **topology_options) -> Topology:
     """The complex model of a Taurus-like fully-suspended drive (Dybala, "The
     electromagnetically excited resonance of the pinion in fully-suspended
     drive of a locomotive", 2021; the drive of Fridrichovsky, "Dynamics of the
@@ -365,6 +365,9 @@ def complex_drive(fmu_dir="fmus", *, inverter="averaged", law="popovici", polach
                         twisted by the quasi-static torque of M_ref(0) (no start-up
                         transient but the wheels' creep building up in a few ms);
                         False: everything at rest relative to the rolling motion, no flux
+    ``start_creep``     with ``steady_start``: the wheels' creep at the start (>= 0; default
+                        None: the creep of the quasi-static force on the rising branch);
+                        one beyond the peak starts on the falling branch of the law
     ``step_size``, ``algorithm``: the communication step and algorithm. The default,
                         the implicit algorithm at 25 us, keeps the 2403 Hz mode within
                         0.6 % ((omega h)^2/24 of its linear interpolation; within 1 % up
@@ -452,6 +455,8 @@ def complex_drive(fmu_dir="fmus", *, inverter="averaged", law="popovici", polach
         _refuse("v0_kmh", v0_kmh, "the start speed must be >= 0 km/h")
     if not _finite("step_size", step_size) > 0:
         _refuse("step_size", step_size, "it must be > 0")
+    if start_creep is not None and not _finite("start_creep", start_creep) >= 0:
+        _refuse("start_creep", start_creep, "the start creep must be >= 0 (traction)")
     motor = {k: v for k, v in SIX_POLE_MOTOR.items() if k not in ("M_corner", "J")}
     if "J" in (machine or {}):
         _refuse("machine['J']", machine["J"], "the rotor inertia is the chain's J_rotor; "
@@ -494,7 +499,8 @@ def complex_drive(fmu_dir="fmus", *, inverter="averaged", law="popovici", polach
         alpha = ratio * M0 / (J_n + (m_eff * r ** 2 if on_rails else 0.0))
         F_each = m_eff * r * alpha / 2 if on_rails else 0.0      # quasi-static, resistance aside
         if on_rails:                                             # the creep of that force
-            s0 = _steady_creep(F_each, v0, a0, law_id, polach_id, contact_values)
+            s0 = (_steady_creep(F_each, v0, a0, law_id, polach_id, contact_values)
+                  if start_creep is None else float(start_creep))
             w_wheel = (v0 + s0 * math.hypot(v0, contact_values.get("v_eps", 0.1))) / r
         f = np.zeros(ch.n)
         f[0] = M0

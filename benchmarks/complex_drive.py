@@ -1,0 +1,162 @@
+"""Wall time per simulated second of the complex drive (tracdyn.drives.complex_drive:
+16 co-simulated FMUs, switching inverter, Popovici contact law) on this machine.
+
+    python benchmarks/complex_drive.py [--sim-time 2.0] [--step 3.2e-5]
+                                       [--algorithm implicit] [--zeta 0.0]
+                                       [--profile] [--v0 50]
+
+The default is the configuration that keeps the chain's highest mode (2403 Hz)
+within 1 % of its monolithic frequency: the implicit algorithm with linear
+interpolation at 32 us (issue 3's step-limit analysis, benchmarks/
+chain_step_limits.py; the frequency error is (omega h)^2 / 24 = 0.94 % there).
+The run starts steady at ``--v0`` km/h with the corner torque (10.1 kN.m).
+
+``--algorithm jacobi`` or ``gauss_seidel`` time the compiled explicit paths.
+They are unstable on the undamped chain (README, "Algorithms"), so they are
+only legitimate with damping in the couplings: ``--zeta`` gives every chain
+coupling a modal damping ratio zeta (d = 2 zeta sqrt(c J1 J2 / (J1 + J2)), the
+two inertias referred to the coupling), which changes the physics -- a study
+of an undamped resonance must not use it. The run reports its status; a
+diverged run's time is not a result.
+
+``--profile`` runs under cProfile and prints the time grouped into: the
+compiled loop's calls (one ctypes call evaluates a candidate step of every
+FMU, i.e. their fmi2DoStep and the exchange in C), FMPy's per-slave calls
+(doStep, get/set state, directional derivatives from Python), the master's
+Python (algorithm, Newton update, recording) and the rest.
+
+The last line reads
+``complex_drive wall_per_sim_s=<x> fmus=<n> step_us=<h>``.
+"""
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import math
+import pstats
+import sys
+import time
+import warnings
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))             # this checkout's tracdyn, not an installed one
+
+# the compiled loop's entry points (tracdyn.master.fastloop.FastLoop): their
+# internal time is the C code, i.e. the FMUs' fmi2DoStep / state calls + exchange
+COMPILED = {"eval_step", "run", "save_states", "restore_states", "record", "refresh"}
+
+
+def damped_chain(zeta: float) -> dict:
+    """chain= overrides of fully_suspended_drive giving every coupling the
+    modal damping ratio zeta (empty for zeta = 0)."""
+    if zeta == 0:
+        return {}
+    from tracdyn.drives import fully_suspended_drive
+    ch = fully_suspended_drive()
+    out = {}
+    for k, cp in enumerate(ch.couplings):
+        j1, j2 = ch.inertias[k], ch.inertias[k + 1] / cp.ratio ** 2
+        out[cp.name] = 2 * zeta * math.sqrt(cp.c * j1 * j2 / (j1 + j2))
+    return out
+
+
+def build(args):
+    from tracdyn.builder import ensure_fmus
+    from tracdyn.drives import complex_drive
+    names = ["AsyncMotorDrive", "Inertia", "Wheel", "SpringDamper", "GearMesh",
+             "WheelRailContact", "TrainMass"]
+    ensure_fmus(names)
+    drive = complex_drive(ROOT / "fmus", inverter="switching", v0_kmh=args.v0,
+                          step_size=args.step, algorithm=args.algorithm)
+    for name, d in damped_chain(args.zeta).items():
+        drive.set_value(f"{name}.d", d)
+    return drive
+
+
+OUTPUTS = ["motor.M", "motor.w", "rotor_shaft.tau", "axle.tau", "train.v"]
+
+
+def run(drive, sim_time):
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        df = drive.simulate(sim_time, OUTPUTS, progress=False)
+    return time.perf_counter() - t0, df
+
+
+def grouped(profile: cProfile.Profile, total: float) -> str:
+    """cProfile's internal times grouped by where they are spent."""
+    st = pstats.Stats(profile)
+    groups = {"compiled loop (C: the FMUs' fmi2DoStep + exchange)": 0.0,
+              "FMPy calls from Python (doStep, states, derivatives)": 0.0,
+              "master Python (tracdyn.master)": 0.0, "numpy / scipy": 0.0, "other": 0.0}
+    top = []
+    for (file, line, func), (cc, nc, tt, ct, callers) in st.stats.items():
+        if file.endswith("fastloop.py") and func in COMPILED:
+            key = "compiled loop (C: the FMUs' fmi2DoStep + exchange)"
+        elif "fmpy" in file:
+            key = "FMPy calls from Python (doStep, states, derivatives)"
+        elif "tracdyn/master" in file:
+            key = "master Python (tracdyn.master)"
+        elif "numpy" in file or "scipy" in file or "linalg" in func:
+            key = "numpy / scipy"
+        else:
+            key = "other"
+        groups[key] += tt
+        top.append((tt, nc, f"{Path(file).name}:{line}({func})"))
+    lines = [f"  {k:58s} {v:8.2f} s  {100 * v / total:5.1f} %" for k, v in groups.items()]
+    top.sort(reverse=True)
+    lines.append("  top 12 functions by internal time:")
+    lines += [f"    {tt:8.2f} s  {nc:9d} calls  {name}" for tt, nc, name in top[:12]]
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sim-time", type=float, default=2.0, help="simulated time [s] (2.0)")
+    ap.add_argument("--step", type=float, default=3.2e-5,
+                    help="communication step [s] (3.2e-5: the 2403 Hz mode within 1 %%)")
+    ap.add_argument("--algorithm", default="implicit",
+                    choices=["implicit", "jacobi", "gauss_seidel"])
+    ap.add_argument("--zeta", type=float, default=0.0,
+                    help="modal damping ratio added to every chain coupling (0)")
+    ap.add_argument("--v0", type=float, default=50.0, help="start speed [km/h] (50)")
+    ap.add_argument("--profile", action="store_true", help="run under cProfile")
+    args = ap.parse_args(argv)
+    if not args.sim_time > 0:
+        ap.error("--sim-time must be > 0")
+    if not args.step > 0:
+        ap.error("--step must be > 0")
+    if args.zeta < 0:
+        ap.error("--zeta must be >= 0")
+    drive = build(args)
+    n_fmus = len(drive.instances)
+    run(drive, 5 * args.step)                              # warm up (loads, compiles)
+    if args.profile:
+        prof = cProfile.Profile()
+        prof.enable()
+        wall, df = run(drive, args.sim_time)
+        prof.disable()
+    else:
+        wall, df = run(drive, args.sim_time)
+    status = df.attrs.get("status")
+    t_end = float(df.index.values[-1])
+    print(f"algorithm={args.algorithm} step={args.step:g} s zeta={args.zeta:g} "
+          f"simulated={t_end:.4f} s status={status} {df.attrs.get('message', '')}")
+    print(f"rotor speed {df['motor.w'].iloc[0]:.2f} -> {df['motor.w'].iloc[-1]:.2f} rad/s, "
+          f"train {3.6 * df['train.v'].iloc[0]:.2f} -> {3.6 * df['train.v'].iloc[-1]:.2f} km/h")
+    if args.profile:
+        print(f"profile (cProfile adds overhead; wall {wall:.2f} s):")
+        print(grouped(prof, wall))
+        buf = io.StringIO()
+        pstats.Stats(prof, stream=buf).sort_stats("cumulative").print_stats(15)
+        print(buf.getvalue())
+    per = wall / max(t_end, 1e-12)
+    print(f"complex_drive wall_per_sim_s={per:.3f} fmus={n_fmus} step_us={1e6 * args.step:g}")
+
+
+if __name__ == "__main__":
+    main()
