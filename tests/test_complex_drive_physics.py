@@ -70,9 +70,20 @@ def resonance_rotor_speed(M):
 RES_STOP, RES_SKIP = 0.5, 0.1              # 0.5 s runs, the first 0.1 s left out
 
 
-def pinion_spectrum(fmu_dir, w_rotor, M):
+def drive_at_rotor_speed(fmu_dir, w_rotor, M, **kwargs):
+    """The complex drive started steady with its rotor at ``w_rotor``: the train
+    speed without creep, corrected for the start creep the drive computes
+    (a fixed-point iteration on the topology's start value; no run)."""
     v_kmh = w_rotor / RATIO * R_WHEEL * 3.6
-    drive = complex_drive(fmu_dir, inverter="switching", M_ref=M, v0_kmh=v_kmh)
+    for _ in range(3):
+        drive = complex_drive(fmu_dir, M_ref=M, v0_kmh=v_kmh, **kwargs)
+        v_kmh *= w_rotor / drive.values["motor"]["machine.w"]
+    return complex_drive(fmu_dir, M_ref=M, v0_kmh=v_kmh, **kwargs)
+
+
+def pinion_spectrum(fmu_dir, w_rotor, M):
+    drive = drive_at_rotor_speed(fmu_dir, w_rotor, M, inverter="switching")
+    assert drive.values["motor"]["machine.w"] == pytest.approx(w_rotor, rel=1e-5)
     df = run(drive, RES_STOP, ["rotor_shaft.tau", "motor.f1", "motor.w"])
     keep = df.index.values >= RES_SKIP - 1e-12
     t, tau = df.index.values[keep], df["rotor_shaft.tau"].values[keep]
@@ -86,7 +97,7 @@ def line_near(lines, f, tol):
 
 def test_pwm_sideband_on_mode_5_resonates_in_the_pinion_torque(fmu_dir):
     """Corner torque 10.1 kN.m, switching inverter, 25 us implicit, 0.5 s from a
-    steady start at the resonance rotor speed (153.4 rad/s, 81.4 km/h) and at
+    steady start at the resonance rotor speed (153.4 rad/s, 81 km/h with creep) and at
     90 % of it; spectrum of the rotor-shaft torque over 0.1..0.5 s (2.5 Hz bins).
     The chain has no damping: at resonance the line grows with time, so its
     amplitude depends on the window (here 0.5 s); the comparison does not."""
@@ -228,3 +239,9 @@ def test_falling_branch_grows_the_wheelset_mode_at_the_linearised_rate(fmu_dir):
     assert -fit.decay == pytest.approx(sigma_pred, rel=0.05)
     # the oscillation grew: its amplitude at the end is several times the start's
     assert math.exp(-fit.decay * (t[keep][-1] - t[keep][0])) > 2.0
+
+
+def test_a_negative_start_creep_is_refused_by_name(tmp_path):
+    from tracdyn.master import TopologyError
+    with pytest.raises(TopologyError, match=r"\bstart_creep\b"):
+        complex_drive(tmp_path / "no-fmus-here", start_creep=-0.01)
