@@ -19,6 +19,16 @@ two inertias referred to the coupling), which changes the physics -- a study
 of an undamped resonance must not use it. The run reports its status; a
 diverged run's time is not a result.
 
+``--blas-threads 1`` limits numpy's OpenBLAS to one thread: its idle threads
+spin-wait after every small linear-algebra call of the implicit algorithm's
+Newton update, taking a core (measured 20 % of all CPU samples by perf).
+
+``--rk4-masses`` runs the Inertia, Wheel and TrainMass FMUs on one fixed RK4
+step per communication step (solver.method = 1, solver.h_fixed = the step)
+instead of their default adaptive RODAS4: their states integrate the
+linearly interpolated flange torques, which RK4 does exactly (TrainMass's
+quadratic resistance to O(h^5)).
+
 ``--profile`` runs under cProfile and prints the time grouped into: the
 compiled loop's calls (one ctypes call evaluates a candidate step of every
 FMU, i.e. their fmi2DoStep and the exchange in C), FMPy's per-slave calls
@@ -31,6 +41,7 @@ The last line reads
 from __future__ import annotations
 
 import argparse
+import os
 import cProfile
 import io
 import math
@@ -39,6 +50,9 @@ import sys
 import time
 import warnings
 from pathlib import Path
+
+if "--blas-threads" in sys.argv[1:-1]:       # before numpy is imported
+    os.environ["OPENBLAS_NUM_THREADS"] = sys.argv[sys.argv.index("--blas-threads") + 1]
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))             # this checkout's tracdyn, not an installed one
@@ -72,7 +86,17 @@ def build(args):
                           step_size=args.step, algorithm=args.algorithm)
     for name, d in damped_chain(args.zeta).items():
         drive.set_value(f"{name}.d", d)
+    if args.rk4_masses:
+        for name, inst in drive.instances.items():
+            if inst.info.name in RK4_FMUS:
+                drive.set_value(f"{name}.solver.method", 1)
+                drive.set_value(f"{name}.solver.h_fixed", args.step)
     return drive
+
+
+# FMUs whose states are pure integrators of their (linearly interpolated)
+# inputs: one RK4 step per communication step integrates them exactly
+RK4_FMUS = {"Inertia", "Wheel", "TrainMass"}
 
 
 OUTPUTS = ["motor.M", "motor.w", "rotor_shaft.tau", "axle.tau", "train.v"]
@@ -124,7 +148,12 @@ def main(argv=None):
     ap.add_argument("--zeta", type=float, default=0.0,
                     help="modal damping ratio added to every chain coupling (0)")
     ap.add_argument("--v0", type=float, default=50.0, help="start speed [km/h] (50)")
+    ap.add_argument("--rk4-masses", action="store_true",
+                    help="Inertia, Wheel and TrainMass FMUs on one RK4 step per "
+                         "communication step instead of adaptive RODAS4")
     ap.add_argument("--profile", action="store_true", help="run under cProfile")
+    ap.add_argument("--blas-threads", type=int, default=None,
+                    help="OPENBLAS_NUM_THREADS for this run (default: the environment's)")
     args = ap.parse_args(argv)
     if not args.sim_time > 0:
         ap.error("--sim-time must be > 0")
@@ -145,6 +174,7 @@ def main(argv=None):
     status = df.attrs.get("status")
     t_end = float(df.index.values[-1])
     print(f"algorithm={args.algorithm} step={args.step:g} s zeta={args.zeta:g} "
+          f"rk4_masses={args.rk4_masses} "
           f"simulated={t_end:.4f} s status={status} {df.attrs.get('message', '')}")
     print(f"rotor speed {df['motor.w'].iloc[0]:.2f} -> {df['motor.w'].iloc[-1]:.2f} rad/s, "
           f"train {3.6 * df['train.v'].iloc[0]:.2f} -> {3.6 * df['train.v'].iloc[-1]:.2f} km/h")
