@@ -16,8 +16,11 @@ They are unstable on the undamped chain (README, "Algorithms"), so they are
 only legitimate with damping in the couplings: ``--zeta`` gives every chain
 coupling a modal damping ratio zeta (d = 2 zeta sqrt(c J1 J2 / (J1 + J2)), the
 two inertias referred to the coupling), which changes the physics -- a study
-of an undamped resonance must not use it. The run reports its status; a
-diverged run's time is not a result.
+of an undamped resonance must not use it. The run reports its status
+("unbounded" when it reached the end with the rotor speed more than 20 rad/s
+off its start); the time of a diverged or unbounded run is not a result.
+Gauss-Seidel's oscillation grows as omega^2 h / 4 without damping (README,
+"Algorithms"), so the 2403 Hz mode needs zeta > omega h / 4: 0.12 at 32 us.
 
 ``--blas-threads 1`` limits numpy's OpenBLAS to one thread: its idle threads
 spin-wait after every small linear-algebra call of the implicit algorithm's
@@ -103,10 +106,11 @@ OUTPUTS = ["motor.M", "motor.w", "rotor_shaft.tau", "axle.tau", "train.v"]
 
 
 def run(drive, sim_time):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         df = drive.simulate(sim_time, OUTPUTS, progress=False)
+    df.attrs["cpu_s"] = time.process_time() - c0          # all threads of the process
     return time.perf_counter() - t0, df
 
 
@@ -172,6 +176,9 @@ def main(argv=None):
     else:
         wall, df = run(drive, args.sim_time)
     status = df.attrs.get("status")
+    w = df["motor.w"].values
+    if status == "completed" and abs(w - w[0]).max() > 20.0:
+        status = "unbounded"       # ran to the end but the rotor speed left the operating point
     t_end = float(df.index.values[-1])
     print(f"algorithm={args.algorithm} step={args.step:g} s zeta={args.zeta:g} "
           f"rk4_masses={args.rk4_masses} "
@@ -185,6 +192,8 @@ def main(argv=None):
         pstats.Stats(prof, stream=buf).sort_stats("cumulative").print_stats(15)
         print(buf.getvalue())
     per = wall / max(t_end, 1e-12)
+    print(f"wall {wall:.2f} s, process CPU {df.attrs['cpu_s']:.2f} s (all threads) "
+          f"for {t_end:.4f} s simulated")
     print(f"complex_drive wall_per_sim_s={per:.3f} fmus={n_fmus} step_us={1e6 * args.step:g}")
 
 
