@@ -82,7 +82,7 @@ def drive_at_rotor_speed(fmu_dir, w_rotor, M, **kwargs):
 
 
 def pinion_spectrum(fmu_dir, w_rotor, M):
-    drive = drive_at_rotor_speed(fmu_dir, w_rotor, M, inverter="switching")
+    drive = drive_at_rotor_speed(fmu_dir, w_rotor, M, inverter="switching", step_size=3.2e-5)
     assert drive.values["motor"]["machine.w"] == pytest.approx(w_rotor, rel=1e-5)
     df = run(drive, RES_STOP, ["rotor_shaft.tau", "motor.f1", "motor.w"])
     keep = df.index.values >= RES_SKIP - 1e-12
@@ -96,7 +96,8 @@ def line_near(lines, f, tol):
 
 
 def test_pwm_sideband_on_mode_5_resonates_in_the_pinion_torque(fmu_dir):
-    """Corner torque 10.1 kN.m, switching inverter, 25 us implicit, 0.5 s from a
+    """Corner torque 10.1 kN.m, switching inverter, implicit at 32 us (the 2403 Hz
+    mode within 1 %, f5 within 0.06 %: (omega h)^2 / 24), 0.5 s from a
     steady start at the resonance rotor speed (153.4 rad/s, 81 km/h with creep) and at
     90 % of it; spectrum of the rotor-shaft torque over 0.1..0.5 s (2.5 Hz bins).
     The chain has no damping: at resonance the line grows with time, so its
