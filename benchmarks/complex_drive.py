@@ -38,6 +38,17 @@ FMU, i.e. their fmi2DoStep and the exchange in C), FMPy's per-slave calls
 (doStep, get/set state, directional derivatives from Python), the master's
 Python (algorithm, Newton update, recording) and the rest.
 
+Measured on the 2-core machine shared with other jobs (load 4-6, so the
+wall times vary by up to a factor 2; the process CPU time is steadier), 2 s
+simulated from 50 km/h at the corner torque:
+
+    implicit, 32 us (default)                 10.4 .. 16.3 s wall / s, 8.6 .. 8.8 s CPU / s
+    implicit, 32 us, --blas-threads 1          6.0 .. 6.1 s wall / s, 5.9 s CPU / s
+    implicit, 32 us, --blas-threads 1 --rk4-masses          6.0 s wall / s
+    gauss_seidel, 32 us, --zeta 0.15           0.80 s wall / s (damping not legitimate
+    gauss_seidel, 32 us, --zeta 0.15 --rk4-masses   0.49 s wall / s   for the resonance)
+    jacobi, 32 us, --zeta 0.15                 diverged at 8.9 ms
+
 The last line reads
 ``complex_drive wall_per_sim_s=<x> fmus=<n> step_us=<h>``.
 """
