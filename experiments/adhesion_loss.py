@@ -1,0 +1,390 @@
+"""Study ``adhesion_loss``: a sudden loss of adhesion on a driven wheelset of a
+Taurus-like locomotive, the wheelset's torsional oscillation, its detection
+through the ripple of i_1q and its mitigation.
+
+After T. Fridrichovsky, "Dynamics of the Drives Used in Modern Railway
+Vehicles" (CTU Prague; sections 3.1-4.2, Figs. 4-9). The model is
+``tracdyn.drives.complex_drive`` (AsyncMotorDrive with the 6-pole machine on the
+7-mass fully-suspended chain, one WheelRailContact per wheel, the wheelset's
+quarter of an 87 t locomotive and a 1600 t train as TrainMass), with the two
+traction-control FMUs in the torque path::
+
+    M_ref -> IqOscillationDetector (i_1q of the motor; "improved control")
+          -> StickSlipProtection (w_wheel of wheel_a, v of the train)
+          -> motor.M_ref
+
+The case, per speed (36, 54, 72 km/h by default):
+
+- **Operating point.** The torque demand is the corner torque of the traction
+  characteristic, 10.1 kN.m per motor (274 kN starting effort / 4 wheelsets,
+  68.5 kN at the rails; the power limit 6.4 MW / v lies above it up to 84 km/h,
+  so 36..72 km/h are all at maximum tractive effort). The resistance is made
+  about equal to it by a **gradient** on TrainMass: the Wende/Strahl running
+  resistance of the quarter train at the speed plus the gradient force leave a
+  residual acceleration of ``A_RESIDUAL`` = 0.01 m/s^2 ("approximately constant
+  velocity with a small amount of acceleration", Fridrichovsky 3.1); the gradient
+  (12-14 per mille) is reported per case.
+- **Adhesion loss.** Both contacts' adhesion factor ramps at ``t_loss`` from
+  1 (dry rail) to ``after`` (default 0.5: the wet level, half the friction)
+  in ``ramp`` = 10 ms (``tracdyn.drives.adhesion_loss``). The creep-force peak
+  at the corner torque's 0.33 utilisation drops below it, the wheelset slips onto
+  the falling branch.
+- **Contact law.** Polach (dry set, Polach 2005) by default: its friction falls
+  with the slip velocity, so its falling branch is the same at every speed;
+  ``--law popovici`` for Dybala's law (falling branch in the creepage, its slope
+  in N per m/s scales as 1/v).
+- **Runs.** "original": the detector only detects (``improved_control`` off),
+  the stick-slip protection acts on slip; "mitigated": the detector's torque
+  reduction also acts. Averaged inverter by default (``--inverter switching``).
+
+Measured per case (axle torque ``M_ax = -axle.flange_a.tau``, positive in
+traction; axle twist ``phi_a - phi_b`` of the axle's flanges): the nominal axle
+torque (mean before the loss; the analytic value is half the wheelset torque,
+M_ref i / 2), the peak |M_ax| after the loss, the oscillation at the wheelset
+mode as the band-pass (``BAND_HZ``) of M_ax after the loss: its frequency
+(FFT peak), amplitude (max of the Hilbert envelope) and duration (time from the
+loss to the last instant the envelope exceeds ``DURATION_LEVEL_NM``), the
+detection times of both controls, and the mitigated/original ratios of
+amplitude and duration.
+
+The chain has no damping of its own (the identified chain's d = 0); the only
+damping of the wheelset mode is that of the contacts (positive on the rising
+branch, negative on the falling one) and of the motor's control: nothing is
+added here.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from experiments import study
+from tracdyn.drives import (SIX_POLE_MOTOR, TAURUS_F_LOCO2, TAURUS_MASS, TAURUS_MOTORS,
+                            TRAILING_LOAD, adhesion_loss, complex_drive)
+from tracdyn.master.topology import Signal
+
+STUDY = "adhesion_loss"
+SPEEDS_KMH = (36.0, 54.0, 72.0)
+G = 9.81
+A_RESIDUAL = 0.01            # m/s^2 left by the gradient: nearly constant speed
+T_LOSS = 0.1                 # s, start of the adhesion loss
+RAMP = 0.01                  # s, duration of the adhesion ramp
+BEFORE, AFTER = 1.0, 0.5     # adhesion factor: dry -> wet (half the friction)
+DURATION = 0.6               # s simulated after the loss
+BAND_HZ = (30.0, 120.0)      # band of the wheelset torsional mode (57 Hz free)
+DURATION_LEVEL_NM = 500.0    # N.m: envelope level that ends the "duration"
+DECIMATION = 4               # record every 4th 25 us step (100 us)
+
+# Fridrichovsky's statements (no tables in the paper; read from the text)
+PUBLISHED = {
+    "source": "T. Fridrichovsky, 'Dynamics of the Drives Used in Modern Railway Vehicles', "
+              "CTU Prague, sections 3.2 and 4.2",
+    "axle_torque_peak_over_nominal": "several times the maximum nominal value (eq. 1, Fig. 5)",
+    "detection_advance_s": "a few hundredths to tenths of a second earlier than the standard "
+                           "stick-slip protection",
+    "amplitude_ratio_mitigated": "about 1/3 (Fig. 9)",
+    "duration_ratio_mitigated": "about 1/3 (Fig. 9)",
+    "speed_trend": "higher velocities give higher amplitudes",
+    "oscillation_freq_hz": None,
+}
+
+OPTIONS = [
+    (("--speeds",), {"type": float, "nargs": "+", "default": list(SPEEDS_KMH),
+                     "help": "train speeds [km/h] (default 36 54 72)"}),
+    (("--after",), {"type": float, "default": AFTER,
+                    "help": "adhesion factor after the loss (default 0.5, before: 1)"}),
+    (("--ramp",), {"type": float, "default": RAMP,
+                   "help": "duration of the adhesion ramp [s] (default 0.01)"}),
+    (("--duration",), {"type": float, "default": DURATION,
+                       "help": "time simulated after the loss [s] (default 0.6)"}),
+    (("--law",), {"choices": ["polach", "popovici", "kalker"], "default": "polach",
+                  "help": "contact law (default polach, dry set)"}),
+    (("--inverter",), {"choices": ["averaged", "switching"], "default": "averaged",
+                       "help": "inverter model (default averaged)"}),
+]
+
+OUTPUTS = ["motor.M", "motor.w", "motor.i_1q", "motor.M_ref", "axle.flange_a.tau",
+           "axle.flange_a.phi", "axle.flange_b.phi", "wheel_a.rail.w", "wheel_b.rail.w",
+           "train.v", "train.a", "contact_a.F", "contact_b.F",
+           "protection.v_slip", "protection.active", "protection.t_detect", "protection.factor",
+           "detector.envelope", "detector.t_detect", "detector.torque_factor"]
+
+
+# ------------------------------------------------------------------ the case
+def quarter_train_resistance(v_kmh: float) -> float:
+    """Running resistance [N] of the wheelset's quarter of the 87 t + 1600 t train
+    (TrainMass formula 1: Wende locomotive 2.5 per mille + 6 kN ((v + 15)/100)^2,
+    Strahl-type consist 1.4 + 3.9 (v/100)^2 per mille; the masses and 6 kN / 4)."""
+    m_loco, m_train = TAURUS_MASS / TAURUS_MOTORS, TRAILING_LOAD / TAURUS_MOTORS
+    return (2.5e-3 * m_loco * G + TAURUS_F_LOCO2 / TAURUS_MOTORS * ((v_kmh + 15.0) / 100) ** 2
+            + m_train * G * (1.4e-3 + 3.9e-3 * (v_kmh / 100) ** 2))
+
+
+def matched_gradient(v_kmh: float, M_ref: float, ratio: float = 3.9, r: float = 0.575,
+                     a_residual: float = A_RESIDUAL) -> float:
+    """Gradient [per mille] at which the tractive force M_ref i / r, the
+    resistance and the gradient force leave the acceleration ``a_residual``
+    (small angles: sin(atan(g/1000)) = g/1000 within 1e-4 relative)."""
+    m_loco, m_train = TAURUS_MASS / TAURUS_MOTORS, TRAILING_LOAD / TAURUS_MOTORS
+    m_eff = 1.09 * m_loco + 1.04 * m_train
+    F = M_ref * ratio / r
+    return 1000.0 * (F - quarter_train_resistance(v_kmh) - m_eff * a_residual) / \
+        ((m_loco + m_train) * G)
+
+
+def wire_traction_control(drive, M_ref: float, improved: bool, detector=None, protection=None,
+                          fmu_dir=study.FMU_DIR):
+    """Put the IqOscillationDetector and the StickSlipProtection into the torque
+    path of a ``complex_drive`` topology: M_ref -> detector -> protection ->
+    motor.M_ref (the topology's own M_ref input of the motor is replaced)."""
+    from pathlib import Path
+    fmu_dir = Path(fmu_dir)
+    del drive.inputs[Signal("motor", "M_ref")]
+    det = {"improved_control": bool(improved), "t_enable": 0.5 * T_LOSS}
+    det.update(detector or {})
+    drive.add("detector", fmu_dir / "IqOscillationDetector.fmu", **det)
+    drive.add("protection", fmu_dir / "StickSlipProtection.fmu",
+              r=drive.complex.r, **(protection or {}))
+    drive.set_input("detector.M_ref_in", float(M_ref))
+    drive.connect("motor.i_1q", "detector.i_1q")
+    drive.connect("detector.M_ref", "protection.M_ref_in")
+    drive.connect("protection.M_ref", "motor.M_ref")
+    drive.connect("wheel_a.rail.w", "protection.w_wheel")
+    drive.connect("train.wheel_1.v", "protection.v")
+    return drive
+
+
+def build(v_kmh, improved, fmu_dir=study.FMU_DIR, after=AFTER, ramp=RAMP, t_loss=T_LOSS,
+          law="polach", inverter="averaged"):
+    """The topology of one case (see the module docstring)."""
+    M = SIX_POLE_MOTOR["M_corner"]
+    grad = matched_gradient(v_kmh, M)
+    drive = complex_drive(fmu_dir, inverter=inverter, law=law, polach_set="dry", M_ref=M,
+                          adhesion=adhesion_loss(t_loss, after, BEFORE, ramp), v0_kmh=v_kmh,
+                          train={"gradient": grad})
+    wire_traction_control(drive, M, improved, fmu_dir=fmu_dir)
+    return drive, grad
+
+
+def simulate_case(v_kmh, improved, duration=DURATION, t_loss=T_LOSS, progress=None, **kw):
+    drive, grad = build(v_kmh, improved, t_loss=t_loss, **kw)
+    df = drive.simulate(t_loss + duration, OUTPUTS, progress=progress, decimation=DECIMATION)
+    if df.attrs.get("status") != "completed":
+        raise RuntimeError(f"adhesion_loss: run at {v_kmh} km/h stopped: {df.attrs.get('message')}")
+    return drive, grad, df
+
+
+# ------------------------------------------------------------------ analysis
+def axle_signals(df):
+    t = df.index.to_numpy()
+    M_ax = -df["axle.flange_a.tau"].to_numpy()
+    twist = (df["axle.flange_a.phi"] - df["axle.flange_b.phi"]).to_numpy()
+    return t, M_ax, twist
+
+
+def wheelset_oscillation(t, x, t_loss, band=BAND_HZ):
+    """The band-passed part of ``x`` after ``t_loss``: (time, band-passed signal,
+    envelope, frequency of the FFT peak in the band [Hz])."""
+    from scipy.signal import butter, hilbert, sosfiltfilt
+    m = t >= t_loss
+    tt, xx = t[m], x[m] - x[m].mean()
+    fs = 1.0 / (tt[1] - tt[0])
+    sos = butter(4, band, btype="bandpass", fs=fs, output="sos")
+    y = sosfiltfilt(sos, xx)
+    env = np.abs(hilbert(y))
+    spec = np.abs(np.fft.rfft(y * np.hanning(len(y))))
+    f = np.fft.rfftfreq(len(y), 1.0 / fs)
+    inband = (f >= band[0]) & (f <= band[1])
+    freq = float(f[inband][np.argmax(spec[inband])])
+    return tt, y, env, freq
+
+
+def analyse(df, t_loss, M_ref, ratio):
+    t, M_ax, twist = axle_signals(df)
+    before = (t > 0.5 * t_loss) & (t < t_loss)
+    nominal_measured = float(M_ax[before].mean())
+    tt, y, env, freq = wheelset_oscillation(t, M_ax, t_loss)
+    above = np.nonzero(env > DURATION_LEVEL_NM)[0]
+    duration = float(tt[above[-1]] - t_loss) if len(above) else 0.0
+    after = t >= t_loss
+    t_slip = float(df["protection.t_detect"].max())
+    t_iq = float(df["detector.t_detect"].max())
+    return {
+        "axle_torque_nominal_knm": M_ref * ratio / 2 / 1e3,
+        "axle_torque_nominal_measured_knm": nominal_measured / 1e3,
+        "axle_torque_peak_knm": float(np.abs(M_ax[after]).max()) / 1e3,
+        "axle_twist_peak_mrad": float(np.abs(twist[after]).max()) * 1e3,
+        "oscillation_freq_hz": freq,
+        "oscillation_amplitude_knm": float(env.max()) / 1e3,
+        "oscillation_duration_s": duration,
+        "detect_time_slip_s": t_slip if t_slip >= 0 else None,
+        "detect_time_iq_s": t_iq if t_iq >= 0 else None,
+        "iq_envelope_peak_a": float(df["detector.envelope"].to_numpy()[after].max()),
+        "slip_velocity_peak_kmh": float(np.abs(df["protection.v_slip"].to_numpy()[after]).max())
+        * 3.6,
+        "rotor_speed_rad_s": float(df["motor.w"].to_numpy()[before].mean()),
+        "train_acceleration_before_m_s2": float(df["train.a"].to_numpy()[before].mean()),
+    }
+
+
+def _ratio(a, b):
+    return None if (a is None or b is None or b <= 0) else a / b
+
+
+# ------------------------------------------------------------------ the study
+def run(fmu_dir=study.FMU_DIR, speeds=SPEEDS_KMH, after=AFTER, ramp=RAMP, duration=DURATION,
+        law="polach", inverter="averaged", t_loss=T_LOSS, progress=None) -> study.Outcome:
+    M = SIX_POLE_MOTOR["M_corner"]
+    cases, traces = [], {}
+    for v in speeds:
+        runs = {}
+        for label, improved in (("original", False), ("mitigated", True)):
+            drive, grad, df = simulate_case(v, improved, duration=duration, t_loss=t_loss,
+                                            fmu_dir=fmu_dir, after=after, ramp=ramp, law=law,
+                                            inverter=inverter, progress=progress)
+            runs[label] = analyse(df, t_loss, M, drive.complex.ratio)
+            traces[(v, label)] = df
+        o, m = runs["original"], runs["mitigated"]
+        case = {"speed_kmh": float(v), "gradient_per_mille": grad, **o,
+                "amplitude_ratio_mitigated": _ratio(m["oscillation_amplitude_knm"],
+                                                    o["oscillation_amplitude_knm"]),
+                "duration_ratio_mitigated": _ratio(m["oscillation_duration_s"],
+                                                   o["oscillation_duration_s"]),
+                "detect_advance_iq_s": (None if o["detect_time_iq_s"] is None
+                                        or o["detect_time_slip_s"] is None
+                                        else o["detect_time_slip_s"] - o["detect_time_iq_s"]),
+                "mitigated": m}
+        cases.append(case)
+    summary = {
+        "cases": cases,
+        "published": PUBLISHED,
+        "setup": {"t_loss_s": t_loss, "ramp_s": ramp, "adhesion_before": BEFORE,
+                  "adhesion_after": after, "law": law, "polach_set": "dry",
+                  "inverter": inverter, "M_ref_nm": M, "a_residual_m_s2": A_RESIDUAL,
+                  "band_hz": list(BAND_HZ), "duration_level_nm": DURATION_LEVEL_NM,
+                  "simulated_after_loss_s": duration},
+    }
+    figures = {}
+    for v in speeds:
+        figures[f"axle_{v:.0f}kmh.png"] = (lambda p, v=v: _plot_axle(traces, v, t_loss, p))
+        figures[f"motor_{v:.0f}kmh.png"] = (lambda p, v=v: _plot_motor(traces, v, t_loss, p))
+    return study.Outcome(summary=summary, tables={"cases.csv": _csv(cases)}, figures=figures)
+
+
+def _csv(cases):
+    keys = ["speed_kmh", "gradient_per_mille", "axle_torque_nominal_knm", "axle_torque_peak_knm",
+            "oscillation_freq_hz", "oscillation_amplitude_knm", "oscillation_duration_s",
+            "detect_time_iq_s", "detect_time_slip_s", "amplitude_ratio_mitigated",
+            "duration_ratio_mitigated"]
+    lines = [",".join(keys)]
+    lines += [",".join("" if c[k] is None else f"{c[k]:.6g}" for k in keys) for c in cases]
+    return "\n".join(lines) + "\n"
+
+
+def _plot_axle(traces, v, t_loss, path):
+    plt = study.pyplot()
+    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    for label, color in (("original", "k"), ("mitigated", "r")):
+        t, M_ax, twist = axle_signals(traces[(v, label)])
+        a1.plot(t, twist * 1e3, color, lw=0.8, label=label)
+        a2.plot(t, M_ax / 1e3, color, lw=0.8, label=label)
+    for ax in (a1, a2):
+        ax.axvline(t_loss, color="b", ls=":", lw=0.8)
+        ax.grid(alpha=0.3)
+    df = traces[(v, "original")]
+    for name, ls in (("protection.t_detect", "--"), ("detector.t_detect", "-.")):
+        td = df[name].max()
+        if td >= 0:
+            a2.axvline(td, color="g", ls=ls, lw=0.8, label=name.split(".")[0] + " detects")
+    a1.set_ylabel("axle twist [mrad]")
+    a2.set_ylabel("axle torque [kN m]")
+    a2.set_xlabel("time [s]")
+    a1.set_title(f"Adhesion loss at {v:.0f} km/h (dotted: start of the loss)")
+    a1.legend(loc="best", fontsize=8)
+    a2.legend(loc="best", fontsize=8)
+    study.save_figure(fig, path)
+
+
+def _plot_motor(traces, v, t_loss, path):
+    plt = study.pyplot()
+    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    for label, color in (("original", "k"), ("mitigated", "r")):
+        df = traces[(v, label)]
+        t = df.index.to_numpy()
+        a1.plot(t, df["motor.w"], color, lw=0.8, label=label)
+        a2.plot(t, df["motor.i_1q"], color, lw=0.8, label=label)
+    for ax in (a1, a2):
+        ax.axvline(t_loss, color="b", ls=":", lw=0.8)
+        ax.grid(alpha=0.3)
+    a1.set_ylabel("rotor speed [rad/s]")
+    a2.set_ylabel("i_1q [A]")
+    a2.set_xlabel("time [s]")
+    a1.set_title(f"Rotor speed and torque-producing current at {v:.0f} km/h")
+    a1.legend(loc="best", fontsize=8)
+    study.save_figure(fig, path)
+
+
+def _f(x, fmt="{:.3f}"):
+    return "--" if x is None else fmt.format(x)
+
+
+def report(s) -> str:
+    st = s["setup"]
+    lines = [
+        "# Adhesion loss on a driven wheelset (Fridrichovsky)", "",
+        "Taurus-like locomotive, one driven wheelset with its quarter of the 87 t locomotive "
+        "and a 1600 t train, corner torque "
+        f"{st['M_ref_nm'] / 1e3:.2f} kN.m per motor; the resistance matched by a gradient "
+        f"leaving {st['a_residual_m_s2']} m/s^2. Adhesion factor {st['adhesion_before']} -> "
+        f"{st['adhesion_after']} in {st['ramp_s'] * 1e3:.0f} ms from t = {st['t_loss_s']} s; "
+        f"contact law {st['law']} ({st['polach_set']}), {st['inverter']} inverter; "
+        f"{st['simulated_after_loss_s']} s simulated after the loss.", "",
+        "Oscillation = the axle torque band-passed to "
+        f"{st['band_hz'][0]:.0f}-{st['band_hz'][1]:.0f} Hz after the loss (Hilbert envelope); "
+        f"its duration ends when the envelope falls below {st['duration_level_nm']:.0f} N.m.", "",
+    ]
+    rows = []
+    for c in s["cases"]:
+        rows.append([f"{c['speed_kmh']:.0f}", f"{c['gradient_per_mille']:.2f}",
+                     f"{c['axle_torque_nominal_knm']:.2f}", f"{c['axle_torque_peak_knm']:.2f}",
+                     f"{c['axle_torque_peak_knm'] / c['axle_torque_nominal_knm']:.2f}",
+                     f"{c['oscillation_freq_hz']:.1f}", f"{c['oscillation_amplitude_knm']:.3f}",
+                     _f(c['oscillation_duration_s']), _f(c['detect_time_slip_s']),
+                     _f(c['detect_time_iq_s']), f"{c['iq_envelope_peak_a']:.1f}",
+                     _f(c['amplitude_ratio_mitigated'], "{:.2f}"),
+                     _f(c['duration_ratio_mitigated'], "{:.2f}")])
+    lines += study.markdown_table(
+        ["v [km/h]", "gradient [per mille]", "M_ax nominal [kN.m]", "M_ax peak [kN.m]",
+         "peak/nominal", "f osc [Hz]", "osc. amplitude [kN.m]", "osc. duration [s]",
+         "t detect slip [s]", "t detect i_1q [s]", "i_1q envelope peak [A]",
+         "amplitude ratio mitig.", "duration ratio mitig."], rows)
+    p = s["published"]
+    lines += ["", "## The paper's statements beside ours", "",
+              f"- axle-torque peak: paper {p['axle_torque_peak_over_nominal']}; ours "
+              + ", ".join(f"{c['axle_torque_peak_knm'] / c['axle_torque_nominal_knm']:.2f}x at "
+                          f"{c['speed_kmh']:.0f} km/h" for c in s["cases"]),
+              f"- detection: paper {p['detection_advance_s']}; ours "
+              + ", ".join(f"{_f(c['detect_advance_iq_s'])} s at {c['speed_kmh']:.0f} km/h"
+                          for c in s["cases"]) + " (-- : the i_1q detector did not fire)",
+              f"- mitigation: paper {p['amplitude_ratio_mitigated']}; ours amplitude "
+              + ", ".join(_f(c['amplitude_ratio_mitigated'], "{:.2f}") for c in s["cases"])
+              + "; duration " + ", ".join(_f(c['duration_ratio_mitigated'], "{:.2f}")
+                                          for c in s["cases"]),
+              f"- speed trend: paper {p['speed_trend']}; ours amplitude "
+              + ", ".join(f"{c['oscillation_amplitude_knm']:.3f} kN.m" for c in s["cases"]),
+              ""]
+    lines += s.get("discussion", [])
+    return "\n".join(lines) + "\n"
+
+
+def console(s) -> str:
+    return "\n".join(
+        f"{c['speed_kmh']:.0f} km/h: M_ax peak {c['axle_torque_peak_knm']:.2f} kN.m "
+        f"(nominal {c['axle_torque_nominal_knm']:.2f}), f {c['oscillation_freq_hz']:.1f} Hz, "
+        f"osc {c['oscillation_amplitude_knm']:.3f} kN.m, detect slip {_f(c['detect_time_slip_s'])} "
+        f"i_1q {_f(c['detect_time_iq_s'])}, ratios {_f(c['amplitude_ratio_mitigated'], '{:.2f}')}"
+        f" / {_f(c['duration_ratio_mitigated'], '{:.2f}')}" for c in s["cases"])
+
+
+if __name__ == "__main__":
+    study.main(__name__)
