@@ -185,13 +185,13 @@ def axle_signals(df):
 def wheelset_oscillation(t, x, t_loss, band=BAND_HZ):
     """The band-passed part of ``x`` after ``t_loss``: (time, band-passed signal,
     envelope, frequency of the FFT peak in the band [Hz])."""
-    from scipy.signal import butter, hilbert, sosfiltfilt
+    from scipy.signal import butter, detrend, hilbert, sosfiltfilt
     m = t >= t_loss
-    tt, xx = t[m], x[m] - x[m].mean()
+    tt, xx = t[m], detrend(x[m], type="linear")      # no ramp left for the filter's ends
     fs = 1.0 / (tt[1] - tt[0])
     sos = butter(4, band, btype="bandpass", fs=fs, output="sos")
     y = sosfiltfilt(sos, xx)
-    env = np.abs(hilbert(y))
+    env = np.abs(hilbert(y, N=2 * len(y)))[:len(y)]      # zero-padded: no wrap-around
     spec = np.abs(np.fft.rfft(y * np.hanning(len(y))))
     f = np.fft.rfftfreq(len(y), 1.0 / fs)
     inband = (f >= band[0]) & (f <= band[1])
@@ -264,11 +264,55 @@ def run(fmu_dir=study.FMU_DIR, speeds=SPEEDS_KMH, after=AFTER, ramp=RAMP, durati
                   "band_hz": list(BAND_HZ), "duration_level_nm": DURATION_LEVEL_NM,
                   "simulated_after_loss_s": duration},
     }
+    summary["discussion"] = discussion(cases, after)
     figures = {}
     for v in speeds:
         figures[f"axle_{v:.0f}kmh.png"] = (lambda p, v=v: _plot_axle(traces, v, t_loss, p))
         figures[f"motor_{v:.0f}kmh.png"] = (lambda p, v=v: _plot_motor(traces, v, t_loss, p))
     return study.Outcome(summary=summary, tables={"cases.csv": _csv(cases)}, figures=figures)
+
+
+def discussion(cases, after) -> list[str]:
+    """What the measurement says against the paper (report.md)."""
+    thr = 40.0
+    lines = ["## What differs and why", ""]
+    peaks = [c["axle_torque_peak_knm"] / c["axle_torque_nominal_knm"] for c in cases]
+    amps = [c["oscillation_amplitude_knm"] for c in cases]
+    envs = [c["iq_envelope_peak_a"] for c in cases]
+    delays = [c["detect_time_slip_s"] for c in cases]
+    lines.append(
+        f"- The loss to {after} puts the wheelset into macro-slip and the stick-slip "
+        "protection detects it "
+        + ", ".join("--" if d is None else f"{1e3 * (d - cases[0].get('t_loss', T_LOSS)):.0f} ms"
+                    for d in delays)
+        + " after the start of the loss (threshold 1.5 km/h held 30 ms), then halves the "
+        "torque demand in 50 ms and the wheelset re-adheres.")
+    lines.append(
+        f"- The wheelset torsional mode is present (band-passed axle torque at "
+        + ", ".join(f"{c['oscillation_freq_hz']:.1f}" for c in cases)
+        + " Hz, the free chain's mode 3 at 57 Hz) but it is only excited, not self-excited: "
+        "its amplitude is " + ", ".join(f"{a:.2f}" for a in amps)
+        + " kN.m, and the axle-torque peak stays at " + ", ".join(f"{p:.2f}" for p in peaks)
+        + " times the nominal value (the paper: several times).")
+    lines.append(
+        "- Why: with the published Polach dry parameters the falling branch is shallow. At "
+        "adhesion 0.5 its steepest slope is about -4.7 kN per m/s of slip velocity and wheel "
+        "at 72 km/h, -5.8 at 36 km/h, a negative damping of about -(1.6..1.9) kN.m.s/rad per "
+        "wheel (slope r^2). For the wheels' 110.5 kg.m2 against each other that is a growth "
+        "rate of at most about 8 1/s, a factor of about 2 in the 50-100 ms the wheelset spends "
+        "on the falling branch before the protection's cut-back brings it back. The chain has "
+        "no damping of its own, so the damping is not what stops the growth; the time is. "
+        "Several times the nominal torque needs a falling branch some 5-10 times steeper (or a "
+        "protection that lets the slip run for seconds); Fridrichovsky gives neither his law "
+        "nor his protection's parameters.")
+    lines.append(
+        f"- The i_1q detector did not fire: its envelope reached "
+        + ", ".join(f"{e:.1f}" for e in envs)
+        + f" A against its {thr:.0f} A threshold (about 5 % of the corner current), so no "
+        "detection advance and no mitigation can be measured here; the ratios of 1 (or none) "
+        "say that the improved control never acted. A lower threshold would fire on the loss "
+        "transient itself, not on a growing oscillation.")
+    return lines + [""]
 
 
 def _csv(cases):

@@ -1,0 +1,136 @@
+"""The adhesion-loss study (experiments/adhesion_loss.py, after Fridrichovsky,
+"Dynamics of the Drives Used in Modern Railway Vehicles").
+
+A reduced run (one speed, 0.05 s before and 0.15 s after the loss, about 15 s
+of wall time for its two runs) must give a summary with every key of the
+issue, and its physics is checked against results computed here: the gradient
+leaves the small residual acceleration the rigid-body balance predicts, the
+axle carries half the wheelset torque before the loss, the stick-slip
+protection detects only after the loss and cuts the torque demand, and the
+wheelset's oscillation lies at the torsional mode of the wheels against each
+other (the free chain's eigenvalue problem, solved here).
+"""
+import json
+import math
+
+import numpy as np
+import pytest
+
+import experiments.adhesion_loss as al
+from experiments import study
+from tracdyn.drives import SIX_POLE_MOTOR, fully_suspended_drive
+from tracdyn.master.topology import Signal
+
+G = 9.81
+KEYS = {"speed_kmh", "axle_torque_peak_knm", "axle_torque_nominal_knm", "oscillation_freq_hz",
+        "detect_time_iq_s", "detect_time_slip_s", "amplitude_ratio_mitigated",
+        "duration_ratio_mitigated"}
+T_LOSS, AFTER_LOSS, SPEED = 0.05, 0.15, 72.0
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(shipped_fmus):
+    return shipped_fmus["AsyncMotorDrive"].parent
+
+
+@pytest.fixture(scope="module")
+def reduced(fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("adhesion_loss")
+    outcome = al.run(fmu_dir=fmu_dir, speeds=[SPEED], duration=AFTER_LOSS, t_loss=T_LOSS,
+                     progress=False)
+    study.publish(out, outcome, al.report)
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def test_reduced_run_summary_carries_every_key(reduced):
+    out, s = reduced
+    assert len(s["cases"]) == 1
+    case = s["cases"][0]
+    assert KEYS <= set(case)
+    assert case["speed_kmh"] == SPEED
+    assert "published" in s
+    for name in ("report.md", "cases.csv", "axle_72kmh.png", "motor_72kmh.png"):
+        assert (out / name).stat().st_size > 0
+    assert "peak/nominal" in (out / "report.md").read_text()
+
+
+def test_gradient_leaves_the_small_residual_acceleration(reduced):
+    """Rigid-body balance written out here: (M i / r - R(v) - m g grad) /
+    (m_eff + J_drive / r^2) with the quarter train's Wende/Strahl resistance."""
+    _, s = reduced
+    case = s["cases"][0]
+    m_loco, m_train = 87.0e3 / 4, 1600.0e3 / 4
+    kmh = SPEED
+    R = (2.5e-3 * m_loco * G + 1500.0 * ((kmh + 15) / 100) ** 2
+         + m_train * G * (1.4e-3 + 3.9e-3 * (kmh / 100) ** 2))
+    F = SIX_POLE_MOTOR["M_corner"] * 3.9 / 0.575
+    grade = case["gradient_per_mille"] / 1000
+    a = (F - R - (m_loco + m_train) * G * math.sin(math.atan(grade))) / \
+        (1.09 * m_loco + 1.04 * m_train)
+    assert a == pytest.approx(al.A_RESIDUAL, rel=1e-3)
+    # the co-simulation before the loss: within 0.005 m/s^2 (the creep building up
+    # in the first ms and the drive's own inertia are not in the balance)
+    assert case["train_acceleration_before_m_s2"] == pytest.approx(al.A_RESIDUAL, abs=5e-3)
+
+
+def test_axle_carries_half_the_wheelset_torque_before_the_loss(reduced):
+    _, s = reduced
+    case = s["cases"][0]
+    half = SIX_POLE_MOTOR["M_corner"] * 3.9 / 2 / 1e3
+    assert case["axle_torque_nominal_knm"] == pytest.approx(half, rel=1e-9)
+    assert case["axle_torque_nominal_measured_knm"] == pytest.approx(half, rel=0.02)
+    assert case["axle_torque_peak_knm"] >= 0.98 * half
+
+
+def test_protection_detects_after_the_loss_and_the_slip_exceeds_its_threshold(reduced):
+    _, s = reduced
+    case = s["cases"][0]
+    t_slip = case["detect_time_slip_s"]
+    assert t_slip is not None and T_LOSS + 0.03 <= t_slip < T_LOSS + AFTER_LOSS
+    assert case["slip_velocity_peak_kmh"] > 1.5
+
+
+def test_oscillation_frequency_is_the_wheelset_mode(reduced):
+    """The band-passed axle torque peaks near the free chain's wheelset mode
+    (the eigenvalue of fully_suspended_drive() nearest 57 Hz); the FFT of
+    0.15 s resolves 6.7 Hz, and the contacts shift the mode a little."""
+    _, s = reduced
+    M, K, _ = fully_suspended_drive().matrices()
+    w2 = np.linalg.eigvals(np.linalg.solve(M, K)).real
+    f = np.sqrt(np.clip(np.sort(w2), 0, None)) / (2 * math.pi)
+    f_mode = f[np.argmin(np.abs(f - 57.0))]
+    assert s["cases"][0]["oscillation_freq_hz"] == pytest.approx(f_mode, abs=7.0)
+
+
+def test_wiring_replaces_the_motor_torque_input(fmu_dir):
+    drive, grad = al.build(54.0, True, fmu_dir=fmu_dir)
+    assert Signal("motor", "M_ref") not in drive.inputs
+    assert Signal("detector", "M_ref_in") in drive.inputs
+    dst = {(c.source, c.target) for c in drive.connections}
+    assert (Signal("protection", "M_ref"), Signal("motor", "M_ref")) in dst
+    assert (Signal("motor", "i_1q"), Signal("detector", "i_1q")) in dst
+    drive.validate()
+    assert 10.0 < grad < 16.0
+
+
+def test_wheelset_band_analysis_recovers_a_known_ripple():
+    """The analysis itself: a 57 Hz ripple of 2 kN.m that decays with 10 1/s
+    on a slow ramp gives 57 Hz, amplitude 2 kN.m and the duration at which
+    2 exp(-10 t) kN.m falls to the level (computed here)."""
+    t = np.arange(0.0, 0.8, 1e-4)
+    x = 5e3 * t + np.where(t >= 0.1, 2e3 * np.exp(-10 * (t - 0.1)) *
+                           np.sin(2 * np.pi * 57.0 * (t - 0.1)), 0.0)
+    tt, y, env, freq = al.wheelset_oscillation(t, x, 0.1)
+    assert freq == pytest.approx(57.0, abs=1.5)
+    assert env.max() == pytest.approx(2e3, rel=0.1)
+    above = np.nonzero(env > al.DURATION_LEVEL_NM)[0]
+    expected = math.log(2e3 / al.DURATION_LEVEL_NM) / 10
+    assert tt[above[-1]] - 0.1 == pytest.approx(expected, abs=0.02)
+
+
+@pytest.mark.slow
+def test_full_study(fmu_dir, tmp_path):
+    s = study.execute(al, tmp_path, fmu_dir=fmu_dir)
+    assert [c["speed_kmh"] for c in s["cases"]] == list(al.SPEEDS_KMH)
+    for c in s["cases"]:
+        assert KEYS <= set(c)
