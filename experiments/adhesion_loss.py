@@ -29,10 +29,18 @@ The case, per speed (36, 54, 72 km/h by default):
   in ``ramp`` = 10 ms (``tracdyn.drives.adhesion_loss``). The creep-force peak
   at the corner torque's 0.33 utilisation drops below it, the wheelset slips onto
   the falling branch.
-- **Contact law.** Polach (dry set, Polach 2005) by default: its friction falls
-  with the slip velocity, so its falling branch is the same at every speed;
-  ``--law popovici`` for Dybala's law (falling branch in the creepage, its slope
-  in N per m/s scales as 1/v).
+- **Contact law.** Polach (dry set: O. Polach, "Creep forces in simulations of
+  traction vehicles running on adhesion limit", Wear 258, 2005) by default: its
+  friction falls with the slip velocity, so its falling branch is about the same
+  at every speed; ``--law popovici`` for Dybala's law (falling branch in the
+  creepage, its slope in N per m/s scales as 1/v). ``--contact-set steep``:
+  ``POLACH_STEEP``, an assumed far steeper falling branch (a sensitivity
+  variant, no published set; use it with ``--after 0.8``, at 0.5 the wheel
+  runs into macro-slip at once).
+- **Linear analysis** beside each case: the steepest slope dF/dw of the law
+  past its peak at the reduced adhesion, as a damping r^2 dF/dw at both wheels
+  of the 7-mass chain, gives the growth rates of its modes below 100 Hz
+  (``growth_rates``): how fast the falling branch can build the oscillation up.
 - **Runs.** "original": the detector only detects (``improved_control`` off),
   the stick-slip protection acts on slip; "mitigated": the detector's torque
   reduction also acts. Averaged inverter by default (``--inverter switching``).
@@ -101,6 +109,9 @@ OPTIONS = [
                   "help": "contact law (default polach, dry set)"}),
     (("--inverter",), {"choices": ["averaged", "switching"], "default": "averaged",
                        "help": "inverter model (default averaged)"}),
+    (("--contact-set",), {"choices": ["dry", "steep"], "default": "dry",
+                          "help": "Polach parameters: dry (Polach 2005, default) or steep "
+                                  "(POLACH_STEEP, an assumed steep falling branch)"}),
 ]
 
 OUTPUTS = ["motor.M", "motor.w", "motor.i_1q", "motor.M_ref", "axle.flange_a.tau",
@@ -155,14 +166,17 @@ def wire_traction_control(drive, M_ref: float, improved: bool, detector=None, pr
 
 
 def build(v_kmh, improved, fmu_dir=study.FMU_DIR, after=AFTER, ramp=RAMP, t_loss=T_LOSS,
-          law="polach", inverter="averaged"):
-    """The topology of one case (see the module docstring)."""
+          law="polach", inverter="averaged", polach_set="dry", contact=None, protection=None,
+          detector=None):
+    """The topology of one case (see the module docstring); ``contact``,
+    ``protection``, ``detector``: parameter values of those FMUs."""
     M = SIX_POLE_MOTOR["M_corner"]
     grad = matched_gradient(v_kmh, M)
-    drive = complex_drive(fmu_dir, inverter=inverter, law=law, polach_set="dry", M_ref=M,
+    drive = complex_drive(fmu_dir, inverter=inverter, law=law, polach_set=polach_set, M_ref=M,
                           adhesion=adhesion_loss(t_loss, after, BEFORE, ramp), v0_kmh=v_kmh,
-                          train={"gradient": grad})
-    wire_traction_control(drive, M, improved, fmu_dir=fmu_dir)
+                          train={"gradient": grad}, contact=contact)
+    wire_traction_control(drive, M, improved, detector=detector, protection=protection,
+                          fmu_dir=fmu_dir)
     return drive, grad
 
 
@@ -172,6 +186,56 @@ def simulate_case(v_kmh, improved, duration=DURATION, t_loss=T_LOSS, progress=No
     if df.attrs.get("status") != "completed":
         raise RuntimeError(f"adhesion_loss: run at {v_kmh} km/h stopped: {df.attrs.get('message')}")
     return drive, grad, df
+
+
+# ------------------------------------------------------------------ linear analysis
+POLACH_STEEP = {"polach_kA": 1.0, "polach_kS": 0.4, "polach_mu0": 0.8, "polach_A": 0.25,
+                "polach_B": 3.0}
+"""A steep falling branch (an assumption, not a published set): friction falling
+from 0.8 to 0.2 with e-folding slip velocity 1/3 m/s; ``--contact-set steep``."""
+
+
+def polach_force(w_slip, v, adhesion, kA=1.0, kS=0.4, mu0=0.55, A=0.4, B=0.6, Q=105.0e3):
+    """Polach's creep force [N] (Polach 2005; the WheelRailContact's law 3, written
+    out here) at slip velocity ``w_slip`` [m/s] and speed ``v`` [m/s], with the
+    creep stiffness C1 = G a b c11 of the contact's defaults (c11 from Kalker's table
+    at a/b = 8.1/5.3, nu = 0.3, as the contact interpolates it)."""
+    from components.rail import wheel_rail_contact as wrc
+    a_el, b_el = 8.1e-3, 5.3e-3
+    xs, table = wrc.KALKER_B_OVER_A[::-1], [row[::-1] for row in wrc.KALKER_C11_B_OVER_A]
+    column = [np.interp(b_el / a_el, xs, row) for row in table]
+    c11 = float(np.polyval(np.polyfit(wrc.KALKER_NU, column, 2), 0.3))
+    C1 = 80.8e9 * a_el * b_el * c11
+    s = w_slip / math.hypot(v, 0.1)
+    mu = adhesion * mu0 * ((1 - A) * np.exp(-B * np.abs(w_slip)) + A)
+    eps = np.pi / 4 * C1 * s / (Q * mu)
+    return 2 * Q * mu / np.pi * (kA * eps / (1 + (kA * eps) ** 2) + np.arctan(kS * eps))
+
+
+def steepest_falling_slope(v, adhesion, **polach):
+    """The most negative dF/dw_slip [N per m/s] of one contact beyond its peak."""
+    w = np.linspace(1e-4, 5.0, 20001)
+    g = np.gradient(polach_force(w, v, adhesion, **polach), w)
+    return float(g.min())
+
+
+def growth_rates(d_wheel: float) -> dict:
+    """Linear growth rates [1/s] (real parts, > 0: growing) of the 7-mass chain's
+    modes below 100 Hz with the damping ``d_wheel`` [N.m.s/rad] (negative on the
+    falling branch: r^2 dF/dw_slip) at each wheel; the train is rigid ground
+    (its inertia at the wheel is 10^4 times a wheel's)."""
+    from tracdyn.drives import WHEEL_INDICES, fully_suspended_drive
+    ch = fully_suspended_drive()
+    M, K, D = (np.asarray(x, float) for x in ch.matrices())
+    D = D.copy()
+    for i in WHEEL_INDICES:
+        D[i, i] += d_wheel
+    n = ch.n
+    A = np.block([[np.zeros((n, n)), np.eye(n)],
+                  [-np.linalg.solve(M, K), -np.linalg.solve(M, D)]])
+    ev = np.linalg.eigvals(A)
+    ev = ev[(ev.imag > 1.0) & (ev.imag < 2 * np.pi * 100)]
+    return {f"{e.imag / 2 / np.pi:.1f} Hz": float(e.real) for e in sorted(ev, key=lambda e: e.imag)}
 
 
 # ------------------------------------------------------------------ analysis
@@ -207,6 +271,11 @@ def analyse(df, t_loss, M_ref, ratio):
     above = np.nonzero(env > DURATION_LEVEL_NM)[0]
     duration = float(tt[above[-1]] - t_loss) if len(above) else 0.0
     after = t >= t_loss
+    from scipy.signal import detrend
+    xa = detrend(M_ax[after], type="linear")
+    spec = 2 * np.abs(np.fft.rfft(xa)) / len(xa)
+    fr = np.fft.rfftfreq(len(xa), t[1] - t[0])
+    k = int(np.argmax(np.where((fr >= 1.0) & (fr <= 200.0), spec, 0.0)))
     t_slip = float(df["protection.t_detect"].max())
     t_iq = float(df["detector.t_detect"].max())
     return {
@@ -217,6 +286,9 @@ def analyse(df, t_loss, M_ref, ratio):
         "oscillation_freq_hz": freq,
         "oscillation_amplitude_knm": float(env.max()) / 1e3,
         "oscillation_duration_s": duration,
+        "dominant_freq_hz": float(fr[k]),
+        "dominant_amplitude_knm": float(spec[k]) / 1e3,
+        "axle_torque_swing_knm": float(np.ptp(M_ax[after])) / 1e3,
         "detect_time_slip_s": t_slip if t_slip >= 0 else None,
         "detect_time_iq_s": t_iq if t_iq >= 0 else None,
         "iq_envelope_peak_a": float(df["detector.envelope"].to_numpy()[after].max()),
@@ -233,19 +305,32 @@ def _ratio(a, b):
 
 # ------------------------------------------------------------------ the study
 def run(fmu_dir=study.FMU_DIR, speeds=SPEEDS_KMH, after=AFTER, ramp=RAMP, duration=DURATION,
-        law="polach", inverter="averaged", t_loss=T_LOSS, progress=None) -> study.Outcome:
+        law="polach", inverter="averaged", contact_set="dry", t_loss=T_LOSS,
+        progress=None) -> study.Outcome:
     M = SIX_POLE_MOTOR["M_corner"]
+    if contact_set not in ("dry", "steep"):
+        raise ValueError(f"adhesion_loss: contact_set = {contact_set!r}: give 'dry' or 'steep'")
+    steep = contact_set == "steep"
+    contact_kw = ({"polach_set": "user", "contact": dict(POLACH_STEEP)} if steep else {})
+    polach = ({k[len("polach_"):]: v for k, v in POLACH_STEEP.items()} if steep else {})
     cases, traces = [], {}
     for v in speeds:
         runs = {}
         for label, improved in (("original", False), ("mitigated", True)):
             drive, grad, df = simulate_case(v, improved, duration=duration, t_loss=t_loss,
                                             fmu_dir=fmu_dir, after=after, ramp=ramp, law=law,
-                                            inverter=inverter, progress=progress)
+                                            inverter=inverter, progress=progress,
+                                            **contact_kw)
             runs[label] = analyse(df, t_loss, M, drive.complex.ratio)
             traces[(v, label)] = df
         o, m = runs["original"], runs["mitigated"]
-        case = {"speed_kmh": float(v), "gradient_per_mille": grad, **o,
+        linear = None
+        if law == "polach":
+            slope = steepest_falling_slope(v / 3.6, after, **polach)
+            d_wheel = slope * drive.complex.r ** 2
+            linear = {"steepest_slope_n_per_m_s": slope, "d_wheel_nms_per_rad": d_wheel,
+                      "growth_rates_per_s": growth_rates(d_wheel)}
+        case = {"speed_kmh": float(v), "gradient_per_mille": grad, **o, "linear": linear,
                 "amplitude_ratio_mitigated": _ratio(m["oscillation_amplitude_knm"],
                                                     o["oscillation_amplitude_knm"]),
                 "duration_ratio_mitigated": _ratio(m["oscillation_duration_s"],
@@ -259,7 +344,7 @@ def run(fmu_dir=study.FMU_DIR, speeds=SPEEDS_KMH, after=AFTER, ramp=RAMP, durati
         "cases": cases,
         "published": PUBLISHED,
         "setup": {"t_loss_s": t_loss, "ramp_s": ramp, "adhesion_before": BEFORE,
-                  "adhesion_after": after, "law": law, "polach_set": "dry",
+                  "adhesion_after": after, "law": law, "polach_set": contact_set,
                   "inverter": inverter, "M_ref_nm": M, "a_residual_m_s2": A_RESIDUAL,
                   "band_hz": list(BAND_HZ), "duration_level_nm": DURATION_LEVEL_NM,
                   "simulated_after_loss_s": duration},
@@ -279,39 +364,50 @@ def discussion(cases, after) -> list[str]:
     peaks = [c["axle_torque_peak_knm"] / c["axle_torque_nominal_knm"] for c in cases]
     amps = [c["oscillation_amplitude_knm"] for c in cases]
     envs = [c["iq_envelope_peak_a"] for c in cases]
-    delays = [c["detect_time_slip_s"] for c in cases]
+    t_loss = T_LOSS
     lines.append(
-        f"- The loss to {after} puts the wheelset into macro-slip and the stick-slip "
-        "protection detects it "
-        + ", ".join("--" if d is None else f"{1e3 * (d - cases[0].get('t_loss', T_LOSS)):.0f} ms"
-                    for d in delays)
-        + " after the start of the loss (threshold 1.5 km/h held 30 ms), then halves the "
-        "torque demand in 50 ms and the wheelset re-adheres.")
+        f"- The loss to {after} puts the wheelset into slip; the stick-slip protection detects "
+        "it " + ", ".join("--" if c["detect_time_slip_s"] is None else
+                          f"{1e3 * (c['detect_time_slip_s'] - t_loss):.0f} ms"
+                          for c in cases)
+        + " after the start of the loss (1.5 km/h held 30 ms) and halves the torque demand "
+        "in 50 ms.")
     lines.append(
-        f"- The wheelset torsional mode is present (band-passed axle torque at "
-        + ", ".join(f"{c['oscillation_freq_hz']:.1f}" for c in cases)
-        + " Hz, the free chain's mode 3 at 57 Hz) but it is only excited, not self-excited: "
-        "its amplitude is " + ", ".join(f"{a:.2f}" for a in amps)
-        + " kN.m, and the axle-torque peak stays at " + ", ".join(f"{p:.2f}" for p in peaks)
-        + " times the nominal value (the paper: several times).")
+        "- The wheelset torsional mode (the wheels against each other, 57 Hz free) is there: "
+        "the band-passed axle torque peaks at " + ", ".join(f"{c['oscillation_freq_hz']:.1f}"
+                                                            for c in cases)
+        + " Hz; but its amplitude stays at " + ", ".join(f"{a:.2f}" for a in amps)
+        + " kN.m and the axle-torque peak at " + ", ".join(f"{p:.2f}" for p in peaks)
+        + " times the nominal value (the paper: several times). What the axle torque does "
+        "show is a large slow swing at " + ", ".join(f"{c['dominant_freq_hz']:.1f}"
+                                                     for c in cases)
+        + " Hz (the drive's lowest mode, rotor against wheelset; peak-to-peak "
+        + ", ".join(f"{c['axle_torque_swing_knm']:.1f}" for c in cases)
+        + " kN.m), the torque cut-back and the stick-slip of the wheelset as a whole.")
+    lin = [c.get("linear") for c in cases]
+    if all(lin):
+        lines.append(
+            "- Linear analysis (the chain's eigenvalues with the steepest falling-branch slope "
+            "of the law at the reduced adhesion as a damping r^2 dF/dw at both wheels): slope "
+            + ", ".join(f"{x['steepest_slope_n_per_m_s'] / 1e3:.1f}" for x in lin)
+            + " kN per m/s, growth rates " + "; ".join(
+                ", ".join(f"{k} {g:+.1f} 1/s" for k, g in x["growth_rates_per_s"].items())
+                for x in lin)
+            + ". A growth of a few per second over the 0.05-0.2 s the wheel spends on the "
+            "steep part of the falling branch (it crosses it in slip and then sits on the flat "
+            "part of macro-slip, or re-adheres after the cut-back) multiplies the small "
+            "excitation of the loss by a factor of order 1-3, not the several hundred that "
+            "several times the nominal torque needs. The chain has no damping of its own, so "
+            "nothing else bounds it: the falling branch of the published law is too shallow "
+            "and too short-lived.")
     lines.append(
-        "- Why: with the published Polach dry parameters the falling branch is shallow. At "
-        "adhesion 0.5 its steepest slope is about -4.7 kN per m/s of slip velocity and wheel "
-        "at 72 km/h, -5.8 at 36 km/h, a negative damping of about -(1.6..1.9) kN.m.s/rad per "
-        "wheel (slope r^2). For the wheels' 110.5 kg.m2 against each other that is a growth "
-        "rate of at most about 8 1/s, a factor of about 2 in the 50-100 ms the wheelset spends "
-        "on the falling branch before the protection's cut-back brings it back. The chain has "
-        "no damping of its own, so the damping is not what stops the growth; the time is. "
-        "Several times the nominal torque needs a falling branch some 5-10 times steeper (or a "
-        "protection that lets the slip run for seconds); Fridrichovsky gives neither his law "
-        "nor his protection's parameters.")
-    lines.append(
-        f"- The i_1q detector did not fire: its envelope reached "
+        "- The i_1q detector did not fire: its envelope reached "
         + ", ".join(f"{e:.1f}" for e in envs)
-        + f" A against its {thr:.0f} A threshold (about 5 % of the corner current), so no "
-        "detection advance and no mitigation can be measured here; the ratios of 1 (or none) "
-        "say that the improved control never acted. A lower threshold would fire on the loss "
-        "transient itself, not on a growing oscillation.")
+        + f" A against its {thr:.0f} A threshold (about 5 % of the corner current); the "
+        "ripple it sees comes from the loss transient and the torque cut-back, not from a "
+        "growing wheelset oscillation. So neither a detection advance nor a mitigation ratio "
+        "can be measured: the mitigated run equals the original (ratio 1, or none where the "
+        "original has no oscillation above the level).")
     return lines + [""]
 
 

@@ -48,6 +48,7 @@ def test_reduced_run_summary_carries_every_key(reduced):
     case = s["cases"][0]
     assert KEYS <= set(case)
     assert case["speed_kmh"] == SPEED
+    assert case["linear"]["growth_rates_per_s"]          # the linear analysis beside it
     assert "published" in s
     for name in ("report.md", "cases.csv", "axle_72kmh.png", "motor_72kmh.png"):
         assert (out / name).stat().st_size > 0
@@ -134,3 +135,39 @@ def test_full_study(fmu_dir, tmp_path):
     assert [c["speed_kmh"] for c in s["cases"]] == list(al.SPEEDS_KMH)
     for c in s["cases"]:
         assert KEYS <= set(c)
+
+
+def test_growth_rates_match_first_order_perturbation_of_the_undamped_modes():
+    """A small damping d at both wheels moves each undamped mode phi by
+    sigma = -d (phi_a^2 + phi_b^2) / (2 phi^T M phi) (first-order perturbation,
+    computed here from the eigenvectors); negative d (falling branch) grows."""
+    chain = fully_suspended_drive()
+    M, K, _ = (np.asarray(x, float) for x in chain.matrices())
+    w2, V = np.linalg.eig(np.linalg.solve(M, K))
+    d = -200.0
+    rates = al.growth_rates(d)
+    assert len(rates) == 2                                  # 6 Hz and 57 Hz below 100 Hz
+    for key, sigma in rates.items():
+        f = float(key.split()[0])
+        k = np.argmin(np.abs(np.sqrt(np.abs(w2.real)) / (2 * math.pi) - f))
+        phi = V[:, k].real
+        expected = -d * (phi[5] ** 2 + phi[6] ** 2) / (2 * phi @ M @ phi)
+        assert sigma == pytest.approx(expected, rel=0.02)
+        assert sigma > 0
+
+
+def test_steepest_falling_slope_is_the_derivative_of_polachs_law_past_its_peak():
+    """Polach's law at full slip: F -> Q mu(w), mu = adhesion mu0 ((1 - A) exp(-B w) + A);
+    the steepest slope lies past the peak and is negative; deep in slip the slope is
+    that of Q mu(w), -Q adhesion mu0 (1 - A) B exp(-B w)."""
+    v = 20.0
+    s1, s05 = al.steepest_falling_slope(v, 1.0), al.steepest_falling_slope(v, 0.5)
+    assert s1 < 0 and s05 < 0
+    w = np.linspace(1e-4, 5.0, 20001)
+    F = al.polach_force(w, v, 1.0)
+    assert F[-1] / 105e3 == pytest.approx(0.55 * (0.6 * math.exp(-0.6 * 5.0) + 0.4), rel=0.05)
+    assert np.argmax(F) < np.argmin(np.gradient(F, w))
+    g = np.gradient(al.polach_force(w, v, 0.5), w)
+    k = np.searchsorted(w, 3.0)
+    assert g[k] == pytest.approx(-105e3 * 0.5 * 0.55 * 0.6 * 0.6 * math.exp(-1.8), rel=0.1)
+    assert s05 <= g[k]
