@@ -401,6 +401,17 @@ def discussion(cases, after) -> list[str]:
             "nothing else bounds it: the falling branch of the published law is too shallow "
             "and too short-lived.")
     lines.append(
+        "- Past the peak the torque surplus accelerates the wheelset as a whole, with the "
+        "rotor, through the steep part of the falling branch within some 10-50 ms (the slip "
+        "velocity reaches " + ", ".join(f"{c['slip_velocity_peak_kmh']:.1f}" for c in cases)
+        + " km/h), faster than the 57 Hz mode can grow even at tens per second (the "
+        "``--contact-set steep`` variant: growth rates of 37-54 1/s, still no large "
+        "oscillation). Several times the nominal axle torque needs the wheel to dwell on the "
+        "steep part for a few tenths of a second (a creep controller holding the slip there, "
+        "unequal adhesion at the two wheels, or a law whose falling branch is steep over a "
+        "wide slip range); Fridrichovsky names neither his creep-force law nor his "
+        "protection's parameters, so which of these his model had is not known.")
+    lines.append(
         "- The i_1q detector did not fire: its envelope reached "
         + ", ".join(f"{e:.1f}" for e in envs)
         + f" A against its {thr:.0f} A threshold (about 5 % of the corner current); the "
