@@ -8,6 +8,10 @@ modes. The library keeps the drive, the studies keep the papers' numbers:
 - ``TABLE1_HZ``: natural frequencies of the free chain (S001/S002 Table 1), Hz;
 - ``TABLE4``: modes 5 and 7 with the rotor-shaft stiffness k_R scaled from 80 %
   to 210 % (S002 Table 4), rows (k_R in %, f5 in Hz, f7 in Hz);
+- ``TABLE3``: the apparent frequencies of the air-gap torque at a steady
+  50 km/h (S002 Table 3), with their magnitudes in % of the DC torque;
+- ``RESONANCE_III``: the pinion resonance of S002 section 3.2 (573 Hz, almost
+  90 % of the nominal torque, at 26.9 s, rotor 154 rad/s, f1 76 Hz);
 - ``TABLE2``: the mode descriptions (S001/S002 Table 2) as energy-share bounds;
 - ``table1_target()``, ``table4_targets()``, ``targets()``: Tables 1 and 4 as
   identification targets (``tracdyn.analysis.identify.TargetSet``).
@@ -23,6 +27,25 @@ TABLE4 = ((80, 540, 2355), (90, 556, 2378), (100, 572, 2403), (110, 589, 2428),
           (120, 603, 2452), (130, 617, 2477), (140, 630, 2501), (150, 642, 2525),
           (160, 653, 2548), (170, 665, 2573), (180, 675, 2597), (190, 685, 2621),
           (200, 694, 2646), (210, 702, 2668))
+
+# S002 Table 3: apparent frequencies of the electromagnetic torque at a steady ~50 km/h,
+# magnitude towards the DC (nominal) component of the signal
+TABLE3 = [
+    {"freq": "138", "magnitude_percent": "104", "description": "3rd multiple of f1 (1st "
+     "harmonic of the supply voltage)"},
+    {"freq": "800 and its multiples", "magnitude_percent": "55 to 10",
+     "description": "even and odd multiples of the switching frequency f_PWM"},
+    {"freq": "+-138", "magnitude_percent": "8 to 0",
+     "description": "sidebands of all multiples of the switching frequency"},
+]
+# S002 section 3.2 (Figs. 20, 21): the resonance excited in the acceleration run (area III)
+RESONANCE_III = {"freq_hz": 573.0, "amplitude_percent": 90.0, "rotor_speed_rad_s": 154.0,
+                 "f1_hz": 76.0, "time_s": 26.9, "f_pwm_hz": 800.0,
+                 "note": "f_PWM - 3 f1 = 800 - 228 = 572 Hz = mode 5; 'almost 90 %' of the "
+                         "nominal torque, in the pinion acceleration torque"}
+# S002 Figs. 24, 25 (read from the text): the f5 resonance amplitude against k_R, and at f7
+K_R_AMPLITUDES = {"f5": "about linear from about 90 % (k_R 80 %) to about 10 % (k_R 210 %)",
+                  "f7": "no resonance; a forced oscillation of a few %, about constant"}
 
 
 def table1_target() -> TargetSet:
