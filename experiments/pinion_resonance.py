@@ -77,6 +77,10 @@ OPTIONS = [
                                     "Fig. 22-like figure (default 6; 0: the acceleration "
                                     "run's range only)")),
 ]
+OPTIONS.append((("--zeta",), dict(type=float, default=0.01,
+                                  help="damping ratio of mode 5 (a rotor-shaft damper) for a "
+                                       "second, damped acceleration run beside the undamped "
+                                       "one (default 0.01; 0: no damped run)")))
 
 
 # ------------------------------------------------------------------ the machine's f1
@@ -178,6 +182,16 @@ def _drive(fmu_dir, **kw):
     return complex_drive(fmu_dir, inverter="switching", **kw)
 
 
+def rotor_shaft_damping(zeta, k_R_factor=1.0):
+    """The rotor-shaft damper d [N.m.s/rad] that gives mode 5 the damping ratio
+    ``zeta`` (to first order: 2 zeta omega_5 = d (phi_pinion - phi_rotor)^2 with
+    the mass-normalised mode shape phi; rotor and pinion are on the same side
+    of the mesh)."""
+    f, V = fully_suspended_drive(k_R_factor).natural_frequencies()
+    rel = V[1, 4] - V[0, 4]
+    return 2 * zeta * (2 * math.pi * f[4]) / rel ** 2
+
+
 def holding_torque(fmu_dir, v_kmh):
     """The air-gap torque that holds ``v_kmh`` against the train's resistance
     (TrainMass's own value at the start, referred to the rotor)."""
@@ -201,7 +215,7 @@ def steady_harmonics(fmu_dir, v_kmh=50.0, duration=0.3, settle=0.05):
     bin_hz = 1.0 / (t[-1] - t[0])
     lines = spectral_lines(t, M, min_relative=0.05, f_max=3500.0,
                            min_separation_hz=max(3 * bin_hz, 10.0))
-    fams = torque_harmonic_families(F_PWM, f1, m_max=4, k_max=4, f_max=3600.0)
+    fams = torque_harmonic_families(F_PWM, f1, m_max=4, k_max=6, f_max=3600.0)
     fams.append({"freq_hz": 3 * f1, "family": "3 f1", "m": 0, "k": 1, "n_f1": 3})
     classified = classify_lines(lines, fams, tol_hz=max(2.5 * bin_hz, 5.0))
     rows = [{"freq_hz": L["freq_hz"], "magnitude_percent": L["percent_of_mean"],
@@ -232,7 +246,7 @@ def light_train(k_R_factor=1.0, accel=PAPER_ROTOR_ACCEL):
     return (F - R0 - a * (1.09 * m_loco + J_drive / r ** 2)) / (a * 1.04 + rt)
 
 
-def acceleration_run(fmu_dir, k_R_factor=1.0, span=7.0, progress=None,
+def acceleration_run(fmu_dir, k_R_factor=1.0, span=7.0, zeta=0.0, progress=None,
                      window_s=0.1, hop_s=0.02):
     """(c): the switching drive at the corner torque accelerating a light train
     (``light_train``: the paper's rotor acceleration) from the area-III speed -
@@ -245,6 +259,9 @@ def acceleration_run(fmu_dir, k_R_factor=1.0, span=7.0, progress=None,
     stop = (w1 - w0) / PAPER_ROTOR_ACCEL
     drive = complex_drive(fmu_dir, inverter="switching", M_ref=M_NOM, k_R_factor=k_R_factor,
                           v0_kmh=float(speed_kmh(w0)), train={"m_train": m_train})
+    d_R = rotor_shaft_damping(zeta, k_R_factor) if zeta > 0 else 0.0
+    if d_R:
+        drive.set_value(drive.instances["rotor_shaft"].d, d_R)
     df = drive.simulate(stop, OUTPUTS, progress=progress)
     if df.attrs["status"] != "completed":
         raise RuntimeError(f"acceleration run: {df.attrs['message']}")
@@ -284,9 +301,12 @@ def acceleration_run(fmu_dir, k_R_factor=1.0, span=7.0, progress=None,
     return {"k_R_percent": 100 * k_R_factor, "start_rotor_speed_rad_s": w0,
             "end_rotor_speed_rad_s": w1, "start_kmh": float(speed_kmh(w0)),
             "end_kmh": float(speed_kmh(w1)), "stop_s": stop, "m_train_kg": m_train,
-            "rotor_accel_rad_s2": float(np.polyfit(t, df["motor.w"].values, 1)[0]),
+            # the rigid-body rate, from the train speed (the rotor speed carries the ripple)
+            "rotor_accel_rad_s2": float(np.polyfit(t, df["train.v"].values, 1)[0]
+                                        * _ratio_r()[0] / _ratio_r()[1]),
             "crossing": III, "f5_hz": f5, "f7_hz": f7, "f5": res5, "f7": res7,
-            "window_s": window_s,
+            "window_s": window_s, "zeta5": zeta, "d_R_nms_per_rad": d_R,
+            "mean_air_gap_torque_nm": float(np.mean(df["motor.M"])),
             "frames": {"t": tc, "freq": freq, "amp": amp, "w": w_frame},
             "fig22": fig22}, df
 
@@ -357,12 +377,27 @@ def k_r_sensitivity(fmu_paths, run_amplitudes=False, span=7.0, workers=None):
 
 # ------------------------------------------------------------------ run / report
 def run(fmu_dir=study.FMU_DIR, k_r_sweep=False, workers=None, steady_time=0.3, sweep_span=7.0,
-        fig22_speeds=6) -> study.Outcome:
+        fig22_speeds=6, zeta=0.01) -> study.Outcome:
+    """(a), (b), (c) and the k_R frequencies of (d); the k_R runs with ``k_r_sweep``.
+    Bad options are refused (ValueError naming them) before any FMU is built."""
+    if not (np.isfinite(steady_time) and steady_time >= 0.09):
+        raise ValueError(f"steady_time = {steady_time!r} s is refused: the FFT needs at least "
+                         "0.04 s after the 0.05 s settling (>= 0.09 s)")
+    if not (np.isfinite(sweep_span) and sweep_span > 0.36):
+        raise ValueError(f"sweep_span = {sweep_span!r} rad/s is refused: it must exceed "
+                         "0.36 rad/s (a 0.1 s spectrum window at the paper's acceleration)")
+    if int(fig22_speeds) != fig22_speeds or fig22_speeds < 0:
+        raise ValueError(f"fig22_speeds = {fig22_speeds!r} is refused: give an integer >= 0")
+    if not (np.isfinite(zeta) and 0 <= zeta < 0.5):
+        raise ValueError(f"zeta = {zeta!r} is refused: a damping ratio in [0, 0.5)")
+    if workers is not None and (int(workers) != workers or workers < 1):
+        raise ValueError(f"workers = {workers!r} is refused: give an integer >= 1")
     paths = ensure_fmus(FMUS, fmu_dir)
     fmu_dir = {name: Path(p) for name, p in paths.items()}
     steady, df_a = steady_harmonics(fmu_dir, duration=steady_time)
     res, every, areas = campbell_study()
     acc, df_c = acceleration_run(fmu_dir, span=sweep_span)
+    damped = acceleration_run(fmu_dir, span=sweep_span, zeta=zeta)[0] if zeta > 0 else None
     fig22_rows = fig22_steady(fmu_dir, np.linspace(40.0, 400.0, fig22_speeds)) \
         if fig22_speeds > 0 else []
     kr = k_r_sensitivity(paths, k_r_sweep, span=sweep_span, workers=workers)
@@ -372,7 +407,8 @@ def run(fmu_dir=study.FMU_DIR, k_r_sweep=False, workers=None, steady_time=0.3, s
                      speed_kmh=acc["f5"]["speed_kmh"], torque="rotor shaft (pinion side)",
                      run={k: acc[k] for k in ("start_rotor_speed_rad_s", "end_rotor_speed_rad_s",
                                               "start_kmh", "end_kmh", "stop_s", "m_train_kg",
-                                              "rotor_accel_rad_s2", "window_s")})
+                                              "rotor_accel_rad_s2", "window_s",
+                                              "mean_air_gap_torque_nm")})
     f7 = acc["f7"]
     summary = {
         "study": STUDY,
@@ -384,6 +420,11 @@ def run(fmu_dir=study.FMU_DIR, k_r_sweep=False, workers=None, steady_time=0.3, s
         "campbell_all_crossings": every,
         "resonance": resonance,
         "resonance_paper": RESONANCE_III,
+        "resonance_damped": None if damped is None else dict(
+            {k: damped["f5"][k] for k in ("freq_hz", "amplitude_percent", "rotor_speed_rad_s",
+                                          "f1_hz", "time_s")},
+            zeta5=zeta, d_R_nms_per_rad=damped["d_R_nms_per_rad"],
+            f7_amplitude_percent=damped["f7"]["amplitude_percent"]),
         "forced_f7": {k: f7[k] for k in ("freq_hz", "amplitude_percent", "rotor_speed_rad_s")},
         "natural_frequencies_hz": [float(x) for x in
                                    fully_suspended_drive().natural_frequencies()[0]],
@@ -414,7 +455,7 @@ def run(fmu_dir=study.FMU_DIR, k_r_sweep=False, workers=None, steady_time=0.3, s
 def options(args):
     return {"fmu_dir": args.fmu_dir, "k_r_sweep": args.k_r_sweep, "workers": args.workers,
             "steady_time": args.steady_time, "sweep_span": args.sweep_span,
-            "fig22_speeds": args.fig22_speeds}
+            "fig22_speeds": args.fig22_speeds, "zeta": args.zeta}
 
 
 def _f(x, fmt="{:.1f}"):
@@ -500,6 +541,16 @@ def report(s) -> str:
           "at that rate)"],
          ["Dybala 2021", rp["freq_hz"], f"about {rp['amplitude_percent']}",
           rp["rotor_speed_rad_s"], rp["f1_hz"], rp["time_s"]]])
+    rd = s.get("resonance_damped")
+    if rd:
+        L += ["", f"The same run with a rotor-shaft damper d = {rd['d_R_nms_per_rad']:.0f} "
+              f"N.m.s/rad (mode 5 damping ratio {rd['zeta5']}): {rd['freq_hz']:.1f} Hz, "
+              f"{rd['amplitude_percent']:.1f} % of M_N at {rd['rotor_speed_rad_s']:.1f} rad/s, "
+              f"f1 {rd['f1_hz']:.1f} Hz, {rd['time_s']:.2f} s in the run; at f7 "
+              f"{rd['f7_amplitude_percent']:.2f} %."]
+    L += ["", f"Mean air-gap torque in the run {run['mean_air_gap_torque_nm']:.0f} N.m: the "
+          "switching drive at the current limit gives a few % less than the corner torque, "
+          "hence the acceleration a few % under the paper's rate."]
     f7 = s["forced_f7"]
     L += ["", f"Near mode 7 ({f7['freq_hz']:.0f} Hz) the same run shows "
           f"{f7['amplitude_percent']:.2f} % of M_N: a forced response, no resonance "
