@@ -328,14 +328,14 @@ def fig22_steady(fmu_dir, speeds, duration=0.12, settle=0.02):
                        train={"m_train": m_train})
         df = drive.simulate(duration, OUTPUTS, progress=None)
         df = df[df.index.values >= settle]
-        t, y = df.index.values, -df["rotor_shaft.tau"].values
-        f1 = float(np.mean(df["motor.f1"]))
-        lines = spectral_lines(t, y, min_relative=0.0, reference=M_NOM, f_max=3000.0)
+        t, f1 = df.index.values, float(np.mean(df["motor.f1"]))
         row = {"rotor_speed_rad_s": float(np.mean(df["motor.w"])), "f1_hz": f1}
-        for fam in FIG22_FAMILIES:
-            fl = _family_freq(fam, f1)
-            near = [L for L in lines if abs(L["freq_hz"] - fl) < 2.5 / (t[-1] - t[0])]
-            row[fam] = max((L["percent_of_reference"] for L in near), default=0.0)
+        for prefix, y in (("", -df["rotor_shaft.tau"].values), ("air_gap ", df["motor.M"].values)):
+            lines = spectral_lines(t, y, min_relative=0.0, reference=M_NOM, f_max=3000.0)
+            for fam in FIG22_FAMILIES:
+                fl = _family_freq(fam, f1)
+                near = [L for L in lines if abs(L["freq_hz"] - fl) < 2.5 / (t[-1] - t[0])]
+                row[prefix + fam] = max((L["percent_of_reference"] for L in near), default=0.0)
         rows.append(row)
     return rows
 
@@ -489,15 +489,18 @@ def report(s) -> str:
           "as 'even and odd multiples of f_PWM': at its 4..8 Hz resolution the pair f_PWM -+ "
           "3 f1 (276 Hz apart) is not what it lists, so we read its '800 and multiples' as the "
           "carrier groups and its '+-138 Hz sidebands' as our f_PWM -+ 3 f1. The paper's "
-          "largest line, 3 f1 = 138 Hz at 104 % of the DC torque, does not exist in our model: "
-          "ideal asynchronous carrier PWM and a symmetric machine give no base-band torque "
-          "line, and a torque line at 3 f1 is not even one a symmetric three-phase machine can "
-          "make (balanced harmonics give 6k f1). What would produce one: a phase asymmetry "
-          "(unequal phase impedances or a DC-link / current-sensor offset give 2 f1 "
-          "and odd-order pulsations, an unbalanced current gives 2 f1), dead time and "
-          "synchronous PWM give 6k f1, not 3 f1; the nearest physical reading is a "
-          "zero-sequence or asymmetric effect in the paper's Simulink inverter, or a reading "
-          "of Fig. 17 in which 138 Hz is 3 f1 of the phase-current spectrum, not the torque's. "
+          "largest line, 3 f1 = 138 Hz at 104 % of the DC torque, does not exist in our model, "
+          "and no balanced three-phase feed makes one: a current at n f1 in positive sequence "
+          "gives torque at (n - 1) f1, in negative sequence at (n + 1) f1, so balanced odd "
+          "harmonics 6k -+ 1 (dead time, overmodulation, synchronous PWM) give 6k f1, a phase "
+          "asymmetry (unequal impedances, a negative-sequence fundamental) gives 2 f1, and 3 f1 "
+          "needs even-order currents: a negative-sequence 2 f1 or a positive-sequence 4 f1 "
+          "current, i.e. a modulation without half-wave symmetry (synchronous PWM with an "
+          "even or drifting pulse pattern), or a DC offset in a current sensor of the vector "
+          "control (an f1 term in the flux frame, which the current loop spreads into 2 f1 "
+          "currents). Another reading: 138 Hz is 3 f1 of a phase quantity (the zero-sequence "
+          "voltage of the carrier PWM carries 3 f1) that the paper's Fig. 17 shows, not a "
+          "torque line. "
           "None is quick and physical within our symmetric machine, so no variant is built; "
           "the Campbell diagram carries the 3 f1 line as the paper's excitation. Our % of "
           "the mean torque is large because the holding torque is small (about 15 % of M_N); "
@@ -554,7 +557,21 @@ def report(s) -> str:
     f7 = s["forced_f7"]
     L += ["", f"Near mode 7 ({f7['freq_hz']:.0f} Hz) the same run shows "
           f"{f7['amplitude_percent']:.2f} % of M_N: a forced response, no resonance "
-          "(the paper: a few %).", ""]
+          "(the paper: a few %). The line sits 0.6 % under the chain's 2403 Hz: the period "
+          "error (omega h)^2 / 24 of the implicit co-simulation at 25 us (mode 5 reads "
+          "0.03 % low for the same reason).", "",
+          "Why our amplitude differs from the paper's: our chain is undamped, so the passage "
+          "is bounded only by the sweep rate (the excitation f_PWM - 3 f1 sweeps at "
+          "3 x 3 / 2 pi Hz per rad/s, about 8 Hz/s) and the mode rings on after it "
+          "(spectrogram.png); the paper's blocks carry a torsion damping b_t (its eq. 4) "
+          "whose value it does not give. With 1 % modal damping the peak falls to the value "
+          "above, so the paper's ~90 % lies between an undamped chain and 1 % damping: the "
+          "amplitude is a measure of the damping, the frequency, speed, f1 and time are not. "
+          "The frequency, rotor speed and f1 agree with the paper within 0.2 %, 1 % and 1 %; "
+          "the time from standstill at the paper's mean rate within 1 %.", "",
+          "fig22_harmonics.png: besides area III the pinion torque responds strongly where "
+          "f_PWM - 3 f1 meets mode 4 (337 Hz, rotor about 320 rad/s; mode 4 carries some "
+          "pinion-to-rotor strain, Table 2), a crossing the paper does not label.", ""]
     L += ["## (d) k_R sensitivity (Table 4)", ""]
     L += study.markdown_table(
         ["k_R [%]", "f5 [Hz]", "paper f5", "f7 [Hz]", "paper f7", "amp. f5 [% M_N]",
@@ -627,8 +644,10 @@ def _plot_spectrogram(acc, path):
     fr = acc["frames"]
     sel = fr["freq"] <= 3000
     fig, ax = plt.subplots(figsize=(8, 5))
-    img = ax.pcolormesh(fr["t"], fr["freq"][sel], 100 * fr["amp"][:, sel].T / M_NOM,
-                        shading="nearest", cmap="viridis", vmax=None)
+    from matplotlib.colors import LogNorm
+    z = np.maximum(100 * fr["amp"][:, sel].T / M_NOM, 1e-3)
+    img = ax.pcolormesh(fr["t"], fr["freq"][sel], z, shading="nearest", cmap="viridis",
+                        norm=LogNorm(vmin=1e-3, vmax=float(z.max())))
     fig.colorbar(img, ax=ax, label="amplitude [% of M_N]")
     ax.axhline(acc["f5_hz"], color="w", ls=":", lw=0.8)
     ax.set_xlabel("time in the run [s]")
@@ -640,8 +659,15 @@ def _plot_spectrogram(acc, path):
 
 def _plot_fig22(sweep_rows, steady_rows, path):
     plt = study.pyplot()
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 4.8), sharey=True)
     cmap = plt.get_cmap("tab10")
+    if steady_rows:
+        for i, fam in enumerate(FIG22_FAMILIES):
+            bx.plot([r["rotor_speed_rad_s"] for r in steady_rows],
+                    [r["air_gap " + fam] for r in steady_rows], "o-", color=cmap(i), ms=3)
+    bx.set_title("air-gap torque (the excitation), steady runs")
+    bx.set_xlabel("rotor speed [rad/s]")
+    bx.grid(alpha=0.3, which="both")
     for i, fam in enumerate(FIG22_FAMILIES):
         if steady_rows:
             ax.plot([r["rotor_speed_rad_s"] for r in steady_rows], [r[fam] for r in steady_rows],
@@ -651,7 +677,9 @@ def _plot_fig22(sweep_rows, steady_rows, path):
     ax.set_yscale("log")
     ax.set_xlabel("rotor speed [rad/s]")
     ax.set_ylabel("pinion-torque component [% of M_N]")
-    ax.set_title("Main harmonic components of the pinion torque (cf. Dybala 2021 Fig. 22)")
+    ax.set_title("pinion (rotor-shaft) torque: steady runs (dots), the sweep (thin)",
+                 fontsize="medium")
+    fig.suptitle("Main harmonic components against rotor speed (cf. Dybala 2021 Fig. 22)")
     ax.legend(fontsize="small", ncol=2)
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
