@@ -25,10 +25,11 @@ d. the k_R sensitivity (the paper's Table 4): f5 and f7 of the chain for the 14
 
 Writes results/pinion_resonance/{summary.json, report.md, *.csv, *.png}.
 The chain has no damping of its own (all d = 0): a passage through a
-resonance is bounded by the sweep rate (the excitation stays in the mode's
-band for a finite time) and by the small damping of the machine's current
-loop, so none is added; after the passage the mode rings on (the report says
-so).
+resonance is bounded by the sweep rate alone (the excitation stays in the
+mode's band for a finite time), so the main run adds none and the mode rings
+on after the passage (the report says so). ``--zeta`` (default 0.01) adds a
+second run with a rotor-shaft damper giving mode 5 that damping ratio, to show
+how strongly the amplitude depends on the damping the paper does not state.
 """
 from __future__ import annotations
 
@@ -63,7 +64,7 @@ FIG22_FAMILIES = ["f_PWM - 3 f1", "f_PWM + 3 f1", "2 f_PWM", "2 f_PWM - 6 f1", "
 OPTIONS = [
     (("--k-r-sweep",), dict(action="store_true",
                             help="(d): the acceleration run for each of the 14 k_R of Table 4 "
-                                 "on dask (about 14 x 40 s of CPU)")),
+                                 "on dask (about 7 min of wall time on 2 workers)")),
     (("--workers",), dict(type=int, default=None, help="dask workers of the k_R sweep "
                                                        "(default: the CPU count)")),
     (("--steady-time",), dict(type=float, default=0.3,
@@ -287,6 +288,13 @@ def acceleration_run(fmu_dir, k_R_factor=1.0, span=7.0, zeta=0.0, progress=None,
                 "rotor_speed_rad_s": float(w_frame[i]), "f1_hz": float(f1_frame[i]),
                 "time_s": float(tc[i]), "speed_kmh": float(speed_kmh(w_frame[i]))}
     res5, res7 = band_peak(f5), band_peak(f7)
+    # the mesh torque (pinion side) at f5: the same short-time spectra of -mesh.tau
+    ym = -df["mesh.tau"].values
+    _, _, amp_m, _, _ = _amp_spectrum_frames(t, ym, window_s, hop_s)
+    sel5 = (freq > f5 - 40.0) & (freq < f5 + 40.0)
+    im = int(np.argmax(np.max(amp_m[:, sel5], axis=1)))
+    res5["mesh_amplitude_percent"] = 100 * float(np.max(amp_m[im, sel5])) / M_NOM
+    res5["mesh_time_s"] = float(tc[im])
     t_from_standstill = res5["rotor_speed_rad_s"] / PAPER_ROTOR_ACCEL
     res5["time_from_standstill_s"] = t_from_standstill
     # the main harmonic components (Fig. 22): amplitude at each family's frequency per frame
@@ -406,6 +414,8 @@ def run(fmu_dir=study.FMU_DIR, k_r_sweep=False, workers=None, steady_time=0.3, s
     resonance = {k: acc["f5"][k] for k in ("freq_hz", "amplitude_percent", "rotor_speed_rad_s",
                                            "f1_hz", "time_s")}
     resonance.update(time_from_standstill_s=acc["f5"]["time_from_standstill_s"],
+                     mesh_amplitude_percent=acc["f5"]["mesh_amplitude_percent"],
+                     mesh_time_s=acc["f5"]["mesh_time_s"],
                      speed_kmh=acc["f5"]["speed_kmh"], torque="rotor shaft (pinion side)",
                      run={k: acc[k] for k in ("start_rotor_speed_rad_s", "end_rotor_speed_rad_s",
                                               "start_kmh", "end_kmh", "stop_s", "m_train_kg",
@@ -547,6 +557,11 @@ def report(s) -> str:
           "at that rate)"],
          ["Dybala 2021", rp["freq_hz"], f"about {rp['amplitude_percent']}",
           rp["rotor_speed_rad_s"], rp["f1_hz"], rp["time_s"]]])
+    if "mesh_amplitude_percent" in r:
+        L += ["", f"The mesh torque (pinion side) at f5 peaks at {r['mesh_amplitude_percent']:.1f} "
+              f"% of M_N ({r['mesh_time_s']:.2f} s in the run, bin amplitude of the 0.1 s "
+              "window): mode 5 strains mostly the rotor shaft, so the pinion's mesh load "
+              "carries a smaller share of the oscillation."]
     rd = s.get("resonance_damped")
     if rd:
         L += ["", f"The same run with a rotor-shaft damper d = {rd['d_R_nms_per_rad']:.0f} "
