@@ -293,7 +293,11 @@ def acceleration_run(fmu_dir, k_R_factor=1.0, span=7.0, zeta=0.0, progress=None,
     _, _, amp_m, _, _ = _amp_spectrum_frames(t, ym, window_s, hop_s)
     sel5 = (freq > f5 - 40.0) & (freq < f5 + 40.0)
     im = int(np.argmax(np.max(amp_m[:, sel5], axis=1)))
-    res5["mesh_amplitude_percent"] = 100 * float(np.max(amp_m[im, sel5])) / M_NOM
+    sm = starts[im]
+    lm = spectral_lines(t[sm:sm + n], ym[sm:sm + n], min_relative=0.0, reference=M_NOM,
+                        f_min=f5 - 40.0, f_max=f5 + 40.0, max_lines=1)
+    res5["mesh_amplitude_percent"] = (lm[0]["percent_of_reference"] if lm else
+                                      100 * float(np.max(amp_m[im, sel5])) / M_NOM)
     res5["mesh_time_s"] = float(tc[im])
     t_from_standstill = res5["rotor_speed_rad_s"] / PAPER_ROTOR_ACCEL
     res5["time_from_standstill_s"] = t_from_standstill
@@ -559,9 +563,9 @@ def report(s) -> str:
           rp["rotor_speed_rad_s"], rp["f1_hz"], rp["time_s"]]])
     if "mesh_amplitude_percent" in r:
         L += ["", f"The mesh torque (pinion side) at f5 peaks at {r['mesh_amplitude_percent']:.1f} "
-              f"% of M_N ({r['mesh_time_s']:.2f} s in the run, bin amplitude of the 0.1 s "
-              "window): mode 5 strains mostly the rotor shaft, so the pinion's mesh load "
-              "carries a smaller share of the oscillation."]
+              f"% of M_N ({r['mesh_time_s']:.2f} s in the run); the difference to the "
+              "rotor-shaft torque is the pinion's own inertia torque J_p alpha_p, large in "
+              "mode 5 (the pinion swings against the rotor)."]
     rd = s.get("resonance_damped")
     if rd:
         L += ["", f"The same run with a rotor-shaft damper d = {rd['d_R_nms_per_rad']:.0f} "
