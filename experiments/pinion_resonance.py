@@ -480,7 +480,14 @@ def _f(x, fmt="{:.1f}"):
 
 
 def report(s) -> str:
-    st, r, rp = s["steady"], s["resonance"], s["resonance_paper"]
+    """report.md: the four parts of the study, each beside the paper."""
+    L = _report_harmonics(s) + _report_campbell(s) + _report_resonance(s) + _report_k_r(s)
+    return "\n".join(L) + "\n"
+
+
+def _report_harmonics(s) -> list[str]:
+    """(a) the air-gap torque lines at a steady speed beside Table 3."""
+    st = s["steady"]
     L = ["# Pinion resonance excited by the PWM inverter (Dybala 2021) on the complex drive", "",
          "Switching inverter (800 Hz carrier, asynchronous sine-triangle PWM), 6-pole machine "
          f"(f1 = 76 Hz at rotor 154 rad/s), nominal torque M_N = {s['nominal_torque_nm']:.0f} N.m "
@@ -522,6 +529,12 @@ def report(s) -> str:
           "the Campbell diagram carries the 3 f1 line as the paper's excitation. Our % of "
           "the mean torque is large because the holding torque is small (about 15 % of M_N); "
           "the % of M_N column is the one to set beside the carrier lines' 55..10 %.", ""]
+    return L
+
+
+def _report_campbell(s) -> list[str]:
+    """(b) the Campbell diagram's areas I..V."""
+    L = []
     L += ["## (b) Campbell diagram", "",
           "Modes of the free identified chain (paper Table 1), f1(w) = 3 w / 2 pi + slip "
           "frequency at full torque; top speed 230 km/h. Areas I..V in the paper's sense: one "
@@ -541,6 +554,13 @@ def report(s) -> str:
               f"{nm['family']} comes nearest to mode 7 ({nm['gap_hz']:.1f} Hz at rotor "
               f"{nm['rotor_speed_rad_s']:.1f} rad/s) without crossing it, so V is listed as "
               f"mode 7's first crossing with a carrier family."]
+    return L
+
+
+def _report_resonance(s) -> list[str]:
+    """(c) the acceleration run through area III."""
+    r, rp = s["resonance"], s["resonance_paper"]
+    L = []
     run = r["run"]
     L += ["", "## (c) Acceleration run through area III", "",
           f"Switching drive at the nominal torque from rotor {run['start_rotor_speed_rad_s']:.1f} "
@@ -594,6 +614,12 @@ def report(s) -> str:
           "fig22_harmonics.png: besides area III the pinion torque responds strongly where "
           "f_PWM - 3 f1 meets mode 4 (337 Hz, rotor about 320 rad/s; mode 4 carries some "
           "pinion-to-rotor strain, Table 2), a crossing the paper does not label.", ""]
+    return L
+
+
+def _report_k_r(s) -> list[str]:
+    """(d) the k_R sensitivity of Table 4."""
+    L = []
     L += ["## (d) k_R sensitivity (Table 4)", ""]
     L += study.markdown_table(
         ["k_R [%]", "f5 [Hz]", "paper f5", "f7 [Hz]", "paper f7", "amp. f5 [% M_N]",
@@ -625,7 +651,7 @@ def report(s) -> str:
           "about 10 % (210 %); at f7 no resonance, a forced response of a few %.", "",
           "Figures: torque_spectrum.png, campbell.png, pinion_torque.png, spectrogram.png, "
           "fig22_harmonics.png, k_R_sweep.png."]
-    return "\n".join(L) + "\n"
+    return L
 
 
 def console(s) -> str:
