@@ -171,10 +171,10 @@ def test_failing_points_are_reported_not_dropped(client, tmp_path):
     assert list(back["error"].fillna("")) == ["", "ValueError: x must be >= 0, got -1.0", "",
                                              "ValueError: x must be >= 0, got -2.0"]
     assert not list(tmp_path.glob(".*part"))            # atomic: no temporary file left
-    # points 0 and 1 in one chunk: point 0 is computed before point 1 fails, whatever
-    # the load (with a chunk per point, point 1 may fail before point 0 has finished)
+    # one chunk of points 0 and 1: point 0 is computed before point 1 fails, whatever the
+    # load (with more chunks, another chunk's failure may arrive first)
     with pytest.raises(SweepError, match="point 1 failed: ValueError") as info:
-        sweep(fails_for_negative, points, client=client, chunk_size=2, progress=False,
+        sweep(fails_for_negative, points[:2], client=client, chunk_size=2, progress=False,
               errors="raise")
     assert info.value.frame is not None and info.value.frame.loc[0, "y"] == 2.0
 
