@@ -63,13 +63,16 @@ added here.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
+from scipy.signal import butter, detrend, hilbert, sosfiltfilt
 
+from components.rail import wheel_rail_contact as wrc
 from experiments import study
 from tracdyn.drives import (SIX_POLE_MOTOR, TAURUS_F_LOCO2, TAURUS_MASS, TAURUS_MOTORS,
-                            TRAILING_LOAD, adhesion_loss, complex_drive)
-from tracdyn.master.topology import Signal
+                            TRAILING_LOAD, WHEEL_INDICES, adhesion_loss, complex_drive,
+                            fully_suspended_drive)
 
 STUDY = "adhesion_loss"
 SPEEDS_KMH = (36.0, 54.0, 72.0)
@@ -148,9 +151,8 @@ def wire_traction_control(drive, M_ref: float, improved: bool, detector=None, pr
     """Put the IqOscillationDetector and the StickSlipProtection into the torque
     path of a ``complex_drive`` topology: M_ref -> detector -> protection ->
     motor.M_ref (the topology's own M_ref input of the motor is replaced)."""
-    from pathlib import Path
     fmu_dir = Path(fmu_dir)
-    del drive.inputs[Signal("motor", "M_ref")]
+    drive.clear_input("motor.M_ref")
     det = {"improved_control": bool(improved), "t_enable": 0.5 * T_LOSS}
     det.update(detector or {})
     drive.add("detector", fmu_dir / "IqOscillationDetector.fmu", **det)
@@ -200,7 +202,6 @@ def polach_force(w_slip, v, adhesion, kA=1.0, kS=0.4, mu0=0.55, A=0.4, B=0.6, Q=
     out here) at slip velocity ``w_slip`` [m/s] and speed ``v`` [m/s], with the
     creep stiffness C1 = G a b c11 of the contact's defaults (c11 from Kalker's table
     at a/b = 8.1/5.3, nu = 0.3, as the contact interpolates it)."""
-    from components.rail import wheel_rail_contact as wrc
     a_el, b_el = 8.1e-3, 5.3e-3
     xs, table = wrc.KALKER_B_OVER_A[::-1], [row[::-1] for row in wrc.KALKER_C11_B_OVER_A]
     column = [np.interp(b_el / a_el, xs, row) for row in table]
@@ -224,7 +225,6 @@ def growth_rates(d_wheel: float) -> dict:
     modes below 100 Hz with the damping ``d_wheel`` [N.m.s/rad] (negative on the
     falling branch: r^2 dF/dw_slip) at each wheel; the train is rigid ground
     (its inertia at the wheel is 10^4 times a wheel's)."""
-    from tracdyn.drives import WHEEL_INDICES, fully_suspended_drive
     ch = fully_suspended_drive()
     M, K, D = (np.asarray(x, float) for x in ch.matrices())
     D = D.copy()
@@ -249,7 +249,6 @@ def axle_signals(df):
 def wheelset_oscillation(t, x, t_loss, band=BAND_HZ):
     """The band-passed part of ``x`` after ``t_loss``: (time, band-passed signal,
     envelope, frequency of the FFT peak in the band [Hz])."""
-    from scipy.signal import butter, detrend, hilbert, sosfiltfilt
     m = t >= t_loss
     tt, xx = t[m], detrend(x[m], type="linear")      # no ramp left for the filter's ends
     fs = 1.0 / (tt[1] - tt[0])
@@ -271,7 +270,6 @@ def analyse(df, t_loss, M_ref, ratio):
     above = np.nonzero(env > DURATION_LEVEL_NM)[0]
     duration = float(tt[above[-1]] - t_loss) if len(above) else 0.0
     after = t >= t_loss
-    from scipy.signal import detrend
     xa = detrend(M_ax[after], type="linear")
     spec = 2 * np.abs(np.fft.rfft(xa)) / len(xa)
     fr = np.fft.rfftfreq(len(xa), t[1] - t[0])

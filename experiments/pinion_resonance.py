@@ -41,12 +41,13 @@ import pandas as pd
 
 from experiments import study
 from experiments.published import RESONANCE_III, TABLE1_HZ, TABLE3, TABLE4
-from tracdyn.analysis.campbell import (campbell, harmonic_excitations, plot_campbell)
-from tracdyn.analysis.spectrum import (classify_lines, spectral_lines,
+from tracdyn.analysis.campbell import campbell, harmonic_excitations, plot_campbell
+from tracdyn.analysis.spectrum import (amplitude_spectrum, classify_lines, spectral_lines,
                                        torque_harmonic_families)
+from tracdyn.analysis.sweep import sweep
 from tracdyn.builder import ensure_fmus
-from tracdyn.drives import (SIX_POLE_MOTOR, TAURUS_V_MAX_KMH, TAURUS_MASS, TAURUS_MOTORS,
-                            complex_drive, fully_suspended_drive)
+from tracdyn.drives import (FULLY_SUSPENDED, SIX_POLE_MOTOR, TAURUS_V_MAX_KMH, TAURUS_MASS,
+                            TAURUS_MOTORS, WHEEL_RADIUS, complex_drive, fully_suspended_drive)
 
 STUDY = "pinion_resonance"
 F_PWM = 800.0                                  # Hz, the AsyncMotorDrive carrier (Dybala 2021)
@@ -106,7 +107,6 @@ def f1_of_speed(w, M=M_NOM):
 
 
 def _ratio_r():
-    from tracdyn.drives import FULLY_SUSPENDED, WHEEL_RADIUS
     return FULLY_SUSPENDED["ratio"], WHEEL_RADIUS
 
 
@@ -373,7 +373,6 @@ def k_r_sensitivity(fmu_paths, run_amplitudes=False, span=7.0, workers=None):
                      "f5_paper_hz": f5_p, "f7_paper_hz": f7_p,
                      "f5_amplitude_percent": None, "f7_amplitude_percent": None})
     if run_amplitudes:
-        from tracdyn.analysis.sweep import sweep
         pts = [{"k_R_percent": r["k_R_percent"], "span": span} for r in rows]
         df = sweep(_k_r_point, pts, fmus=fmu_paths, n_workers=workers, progress=True)
         for r, (_, p) in zip(rows, df.iterrows()):
@@ -665,7 +664,6 @@ def console(s) -> str:
 
 # ------------------------------------------------------------------ figures
 def _plot_spectrum(df, steady, path):
-    from tracdyn.analysis.spectrum import amplitude_spectrum
     plt = study.pyplot()
     sp = amplitude_spectrum(df.index.values, df["motor.M"].values)
     fig, ax = plt.subplots(figsize=(8, 4))

@@ -168,6 +168,16 @@ def test_doubly_driven_input_is_refused(shipped_fmus):
         topo.validate()
 
 
+def test_a_cleared_input_can_be_connected_instead(shipped_fmus):
+    topo = two_mass(shipped_fmus)
+    src = topo.add("src", shipped_fmus["TorqueSource"], tau=1.0)
+    topo.clear_input("motor.flange_a.tau")          # two_mass left it free (value 0)
+    topo.connect(src.flange, topo.instances["motor"].flange_a)
+    topo.validate()
+    with pytest.raises(TopologyError, match="input motor.flange_a.tau has no value to clear"):
+        topo.clear_input("motor.flange_a.tau")
+
+
 def test_unit_mismatch_is_refused(shipped_fmus):
     topo = two_mass(shipped_fmus)
     src = topo.add("src", shipped_fmus["TorqueSource"])

@@ -123,6 +123,14 @@ class Topology:
 
     set_input = set_value
 
+    def clear_input(self, target):
+        """Take back the value given to an input (``set_input``), so that the
+        input can be connected instead (a controller put into a signal path)."""
+        sig = self._signal(target)
+        if sig not in self.inputs:
+            raise TopologyError(f"input {sig} has no value to clear")
+        del self.inputs[sig]
+
     def free(self, port: Port):
         """Leave a flow-input connector unconnected: its flow input is 0 (the
         free end of a chain)."""
@@ -171,9 +179,9 @@ class Topology:
     def _connect_signals(self, a: Signal, b: Signal, via: str = ""):
         va, vb = self._variable(a), self._variable(b)
         if va.causality == "output" and vb.causality == "input":
-            src, dst, vs, vd = a, b, va, vb
+            src, dst = a, b
         elif vb.causality == "output" and va.causality == "input":
-            src, dst, vs, vd = b, a, vb, va
+            src, dst = b, a
         else:
             raise TopologyError(f"connect({a}, {b}): a connection goes from an output to an input, "
                                 f"but {a} is {va.causality} and {b} is {vb.causality}")
